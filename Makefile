@@ -1,0 +1,21 @@
+# The two commands: `make demo` and `make test`. Each runs setup first (idempotent, fast
+# when nothing changed), so on a fresh clone each is one command.
+SHELL := /bin/bash
+ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST))))
+ENV := source $(ROOT)/.venv/bin/activate && source $(ROOT)/ros2_ws/install/setup.bash && \
+       export ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
+PYTEST_ARGS ?=
+
+.PHONY: setup test demo clean
+
+setup:
+	@bash $(ROOT)/tools/setup.sh
+
+test: setup
+	@$(ENV) && cd $(ROOT) && python -m pytest $(PYTEST_ARGS)
+
+demo: setup
+	@$(ENV) && hop demo
+
+clean:
+	rm -rf $(ROOT)/ros2_ws/build $(ROOT)/ros2_ws/install $(ROOT)/ros2_ws/log

@@ -1,0 +1,121 @@
+"""Attitude quaternions, scalar last (paper eqs. 5-7).
+
+Convention (the one in ``docs/conventions.md``, used by every module of the stack):
+
+- ``q = [x, y, z, w]``, scalar last, unit norm: the order and meaning of
+  ``scipy.spatial.transform.Rotation.from_quat(q)``.
+- ``R(q) = rotation_matrix(q)`` maps body-frame (``base_link``) components to terrain-frame
+  components: ``p_terrain = R(q) @ p_body + r_com``.
+- Kinematics with the body-frame rate ``omega_rel`` of the shell relative to the terrain frame
+  (Hamilton product): ``dq/dt = 0.5 * q (x) [omega_rel, 0]``, which gives
+  ``dR/dt = R [omega_rel]_x``.
+
+Relation to the paper. The paper's eq. 5 is ``dq/dt = 0.5 * Omega(omega) q`` with
+``Omega(omega) = [[-[omega]_x, omega], [-omega^T, 0]]`` and its eq. 6 is Shuster's attitude
+matrix ``C_b^n(q) = (q4^2 - |e|^2) I + 2 e e^T - 2 q4 [e]_x``. Compared term by term:
+
+- eq. 5 is *the same equation* as ours: ``0.5 * Omega(omega) q == 0.5 * q (x) [omega, 0]``
+  component by component, so the paper's four numbers and ours evolve identically and name
+  the same attitude;
+- eq. 6 is the *transpose* of ours: ``C_b^n(q) == R(q).T == R(q*)`` with
+  ``q* = [-x, -y, -z, w]``. It maps terrain components to body components (Shuster's
+  reference-to-body attitude matrix), which is what makes eqs. 5 and 6 consistent;
+- eq. 7 therefore holds with the transpose of the printed matrix,
+  ``[X, Y, Z]^T = (C_b^n)^T [x, y, z]^T + r_OB = R(q) [x, y, z]^T + r_OB``. Using eq. 6's
+  matrix literally as body-to-terrain while integrating eq. 5 turns the rover the wrong way.
+
+The functions accept non-unit quaternions where that is cheap and harmless
+(``rotation_matrix`` normalises implicitly), so an integrator's slow norm drift never
+distorts the geometry.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = ["normalize", "quat_derivative", "quat_from_rotvec", "rotation_matrix"]
+
+
+def normalize(q: ArrayLike) -> NDArray[np.float64]:
+    """Return ``q / |q|`` (any shape ``(..., 4)``).
+
+    Raises ``ValueError`` for a zero or non-finite quaternion: it names no attitude.
+    """
+    q = np.asarray(q, dtype=float)
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(norm)) or np.any(norm == 0.0):
+        raise ValueError(f"quaternion {q.tolist()!r} has zero or non-finite norm")
+    return q / norm
+
+
+def rotation_matrix(q: ArrayLike) -> NDArray[np.float64]:
+    """Body-to-terrain rotation matrix ``R(q)`` of a scalar-last quaternion.
+
+    Equal to ``Rotation.from_quat(q).as_matrix()`` (and to the transpose of the paper's
+    eq. 6 ``C_b^n``). ``q`` has shape ``(4,)`` or ``(..., 4)`` and must be non-zero; it need
+    not be unit: the formula divides by ``|q|^2``.
+    """
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        # Single quaternion: plain float arithmetic is several times faster than numpy
+        # element-wise ops on 0-d arrays, and this is the dynamics' hot path.
+        x, y, z, w = q.tolist()
+        s = 2.0 / (x * x + y * y + z * z + w * w)
+        xx, yy, zz = s * x * x, s * y * y, s * z * z
+        xy, xz, yz = s * x * y, s * x * z, s * y * z
+        wx, wy, wz = s * w * x, s * w * y, s * w * z
+        return np.array(
+            [
+                [1.0 - yy - zz, xy - wz, xz + wy],
+                [xy + wz, 1.0 - xx - zz, yz - wx],
+                [xz - wy, yz + wx, 1.0 - xx - yy],
+            ]
+        )
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    out = np.empty(q.shape[:-1] + (3, 3))
+    out[..., 0, 0] = 1.0 - s * (y * y + z * z)
+    out[..., 0, 1] = s * (x * y - w * z)
+    out[..., 0, 2] = s * (x * z + w * y)
+    out[..., 1, 0] = s * (x * y + w * z)
+    out[..., 1, 1] = 1.0 - s * (x * x + z * z)
+    out[..., 1, 2] = s * (y * z - w * x)
+    out[..., 2, 0] = s * (x * z - w * y)
+    out[..., 2, 1] = s * (y * z + w * x)
+    out[..., 2, 2] = 1.0 - s * (x * x + y * y)
+    return out
+
+
+def quat_derivative(q: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
+    """``dq/dt = 0.5 * q (x) [omega_body, 0]`` for a single quaternion (paper eq. 5).
+
+    ``omega_body`` is the shell's angular velocity relative to the frame ``q`` is measured
+    in, in body components (rad/s). Numerically identical to the paper's
+    ``0.5 * Omega(omega) q``.
+    """
+    x, y, z, w = np.asarray(q, dtype=float).tolist()
+    p, r, s = np.asarray(omega_body, dtype=float).tolist()
+    return np.array(
+        [
+            0.5 * (w * p + y * s - z * r),
+            0.5 * (w * r + z * p - x * s),
+            0.5 * (w * s + x * r - y * p),
+            -0.5 * (x * p + y * r + z * s),
+        ]
+    )
+
+
+def quat_from_rotvec(rotvec: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternion of the rotation by ``|rotvec|`` rad about ``rotvec`` (shape ``(..., 3)``).
+
+    Equal to ``Rotation.from_rotvec(rotvec).as_quat()``, sign included.
+    """
+    rotvec = np.asarray(rotvec, dtype=float)
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    half = 0.5 * angle
+    # sin(a/2)/a, with its Taylor series near 0 where the quotient loses all its digits.
+    small = angle < 1e-4
+    safe = np.where(small, 1.0, angle)
+    scale = np.where(small, 0.5 - angle * angle / 48.0, np.sin(half) / safe)
+    return np.concatenate([scale * rotvec, np.cos(half)], axis=-1)

@@ -1,0 +1,144 @@
+"""Rigid-body equations of motion of the rover (paper eqs. 1, 3-5) and their invariants.
+
+State ``y`` (13,), as in ``docs/conventions.md``: ``r`` (0:3) centre of mass in the
+asteroid-fixed frame, ``v`` (3:6) its velocity relative to that frame, ``q`` (6:10) the
+scalar-last attitude quaternion (``R(q)`` maps body to frame components), ``omega``
+(10:13) the shell's *inertial* angular velocity in body components.
+
+- Translation, eq. 1, in the frame spinning at ``Omega`` about ``c`` (``gravity``):
+  ``r'' = -2 Omega x r' - Omega x (Omega x (r - c)) + g(r) + F_c / m``.
+- Rotation, eq. 4, in the body frame:
+  ``I omega' = -omega x (I omega) + M_c - omega x (I_f omega_f) - I_f omega_f'``,
+  with the wheel speeds ``omega_f`` relative to the shell from the brake law (eq. 2).
+- Attitude, eq. 5 (see ``attitude.py`` for how the paper's matrices relate to ours):
+  ``q' = 0.5 q (x) [omega_rel, 0]``, ``omega_rel = omega - R(q)^T Omega``.
+
+The contact wrench comes from ``wrench_fn(t, y) -> (F, M)``: the contact force and its
+moment about the centre of mass, both in frame (terrain) components, as the contact code
+computes them; ``rhs`` turns ``M`` into body components. Gravity torque is neglected
+(paper §1.1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .attitude import quat_derivative, rotation_matrix
+from .flywheel import BrakeCommand
+from .gravity import GravityModel
+from .rover import RoverModel
+
+__all__ = [
+    "STATE_SIZE",
+    "WrenchFn",
+    "angular_momentum_world",
+    "energy",
+    "jacobi_integral",
+    "rhs",
+    "wheel_momentum",
+]
+
+STATE_SIZE = 13
+
+WrenchFn = Callable[[float, NDArray[np.float64]], tuple[ArrayLike, ArrayLike]]
+"""``(t, y) -> (F_c, M_c)``: contact force (N) and moment about the CoM (N m), frame components."""
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    # np.cross costs ~10 us on 3-vectors through its generic broadcasting; this ~1 us.
+    ax, ay, az = a.tolist()
+    bx, by, bz = b.tolist()
+    return np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
+
+
+def wheel_momentum(t: float, model: RoverModel, brake: BrakeCommand | None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(I_f omega_f, I_f omega_f')`` in body components at time ``t`` (eqs. 2-4).
+
+    ``brake=None`` means every wheel is at rest relative to the shell.
+    """
+    if brake is None:
+        return np.zeros(3), np.zeros(3)
+    wheels = model.flywheels
+    return (wheels.momentum_body(brake.relative_speeds(t)),
+            wheels.momentum_body(brake.relative_accels(t)))
+
+
+def rhs(t: float, y: NDArray[np.float64], model: RoverModel, gravity: GravityModel,
+        brake: BrakeCommand | None = None, wrench_fn: WrenchFn | None = None
+        ) -> NDArray[np.float64]:
+    """``dy/dt`` (13,) of eqs. 1, 4 and 5; the signature ``solve_ivp(fun, ..., args=...)`` takes.
+
+    ``brake=None``: wheels at rest relative to the shell; ``wrench_fn=None``: no contact.
+    The wheel acceleration jumps at ``brake.breakpoints``: integrate up to each of them
+    rather than across.
+    """
+    r = y[0:3]
+    v = y[3:6]
+    q = y[6:10]
+    omega = y[10:13]
+    rot = rotation_matrix(q)
+    spin = gravity.spin_rad_s
+
+    accel = gravity.acceleration(r) - 2.0 * _cross(spin, v) - _cross(
+        spin, _cross(spin, r - gravity.center_m))
+    torque_body = -_cross(omega, model.inertia @ omega)
+    if wrench_fn is not None:
+        force, moment = wrench_fn(t, y)
+        accel = accel + np.asarray(force) / model.mass_kg
+        torque_body = torque_body + np.asarray(moment) @ rot
+    if brake is not None:
+        h_f, h_f_dot = wheel_momentum(t, model, brake)
+        torque_body = torque_body - _cross(omega, h_f) - h_f_dot
+
+    dy = np.empty(STATE_SIZE)
+    dy[0:3] = v
+    dy[3:6] = accel
+    dy[6:10] = quat_derivative(q, omega - spin @ rot)
+    dy[10:13] = model.inertia_inv @ torque_body
+    return dy
+
+
+def angular_momentum_world(y: NDArray[np.float64], model: RoverModel, t: float = 0.0,
+                           brake: BrakeCommand | None = None) -> NDArray[np.float64]:
+    """Angular momentum about the CoM, ``R(q) (I omega + I_f omega_f)``, in frame components.
+
+    Constant in torque-free motion in a non-spinning frame, through braking and lock-up
+    (eq. 3 with ``M_c = 0``).
+    """
+    y = np.asarray(y, dtype=float)
+    h_f, _ = wheel_momentum(t, model, brake)
+    return rotation_matrix(y[6:10]) @ (model.inertia @ y[10:13] + h_f)
+
+
+def energy(y: NDArray[np.float64], model: RoverModel, gravity: GravityModel, t: float = 0.0,
+           brake: BrakeCommand | None = None) -> float:
+    """Mechanical energy (J): translational and rotational kinetic energy plus ``m U(r)``.
+
+    Rotational kinetic energy, wheels included: ``0.5 omega.I omega + omega.(I_f omega_f)
+    + 0.5 sum I_f omega_f,i^2`` (``I`` holds the wheels' fixed-wheel inertia). The velocity
+    is relative to the frame, so this is an energy only for a non-spinning frame
+    (``jacobi_integral`` is the invariant of a spinning one). Conserved in free flight while
+    the wheels are still relative to the shell; a brake dissipates it, and a wheel held at a
+    non-zero relative speed is driven by its motor whenever the shell's rate along its axis
+    changes.
+    """
+    y = np.asarray(y, dtype=float)
+    v = y[3:6]
+    omega = y[10:13]
+    wheels = model.flywheels
+    speeds = np.zeros(6) if brake is None else brake.relative_speeds(t)
+    rotational = (0.5 * omega @ model.inertia @ omega + omega @ wheels.momentum_body(speeds)
+                  + 0.5 * wheels.spin_inertia_kg_m2 * float(speeds @ speeds))
+    return float(model.mass_kg * (0.5 * v @ v + gravity.potential(y[0:3])) + rotational)
+
+
+def jacobi_integral(y: NDArray[np.float64], gravity: GravityModel) -> float:
+    """``0.5 |v|^2 - 0.5 |Omega x (r - c)|^2 + U(r)`` (J/kg), conserved by eq. 1 without contact."""
+    y = np.asarray(y, dtype=float)
+    v = y[3:6]
+    lever = np.cross(gravity.spin_rad_s, y[0:3] - gravity.center_m)
+    return float(0.5 * v @ v - 0.5 * lever @ lever + gravity.potential(y[0:3]))

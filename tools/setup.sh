@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# One setup path for every command: .venv (Python 3.11) with the pinned requirements, the
+# wheel CMake path fix, and a colcon build of ros2_ws. Each step is skipped when its inputs
+# have not changed, so a re-run with nothing to do takes a few seconds.
+set -uo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="${HOP_VENV:-$root/.venv}"
+ws="$root/ros2_ws"
+log="${HOP_SETUP_LOG:-$root/.setup.log}"
+python_bin="${PYTHON:-python3.11}"
+
+fail() { echo "setup: $*" >&2; exit 1; }
+
+[ "$(uname -s)-$(uname -m)" = "Linux-x86_64" ] || fail "needs Linux x86_64 (the ROS 2 wheels are manylinux x86_64); this is $(uname -s)-$(uname -m)"
+command -v "$python_bin" >/dev/null 2>&1 || fail "Python 3.11 not found ('$python_bin' is not on PATH); install CPython 3.11 or set PYTHON=/path/to/python3.11"
+"$python_bin" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null >/dev/null \
+  || fail "'$python_bin' is Python $("$python_bin" -c 'import platform; print(platform.python_version())' 2>/dev/null || echo '(unknown version)'), not 3.11; set PYTHON=/path/to/python3.11"
+command -v "${CMAKE:-cmake}" >/dev/null 2>&1 || fail "cmake not found ('${CMAKE:-cmake}'); install cmake >= 3.16 (Debian: apt-get install cmake)"
+command -v "${CC:-cc}" >/dev/null 2>&1 || fail "no C compiler ('${CC:-cc}' not found); install one (Debian: apt-get install build-essential) or set CC"
+command -v "${CXX:-c++}" >/dev/null 2>&1 || fail "no C++ compiler ('${CXX:-c++}' not found); install one (Debian: apt-get install build-essential) or set CXX"
+
+first_error() { { grep -E '^ERROR' "$1" | grep -v 'is ignored'; grep -v '^\s*$' "$1" | tail -n 1; } | head -n 1 | cut -c1-200; }
+
+hash_of() { cat "$@" 2>/dev/null | sha256sum | cut -d' ' -f1; }
+
+req_hash="$(hash_of "$root/requirements.txt" "$root/tools/setup.sh" "$root/tools/fix_wheel_cmake.py")"
+if [ "$(cat "$venv/.hop-requirements" 2>/dev/null)" != "$req_hash" ]; then
+  echo "setup: creating $venv and installing pinned requirements (log: $log)"
+  : > "$log"
+  if [ ! -x "$venv/bin/python" ]; then
+    "$python_bin" -m venv "$venv" >>"$log" 2>&1 || fail "could not create the virtual environment $venv (see $log)"
+  fi
+  "$venv/bin/python" -m pip install --disable-pip-version-check -q -r "$root/requirements.txt" >>"$log" 2>&1 \
+    || fail "could not install the pinned packages: $(first_error "$log") (full log: $log)"
+  "$venv/bin/python" "$root/tools/fix_wheel_cmake.py" >>"$log" 2>&1 || fail "could not fix the wheels' CMake paths (see $log)"
+  # An underlay marker like /opt/ros/<distro>'s: colcon chains it into install/setup.bash, so
+  # sourcing the workspace puts the wheels' prefix on AMENT_PREFIX_PATH (ament_index finds
+  # rclpy, std_msgs, ... and their .msg files).
+  for shell in sh bash; do
+    cat > "$venv/local_setup.$shell" <<UNDERLAY
+case ":\${AMENT_PREFIX_PATH:-}:" in
+  *":$venv:"*) ;;
+  *) export AMENT_PREFIX_PATH="$venv\${AMENT_PREFIX_PATH:+:\$AMENT_PREFIX_PATH}" ;;
+esac
+UNDERLAY
+  done
+  echo "$req_hash" > "$venv/.hop-requirements"
+  rm -f "$ws/install/.hop-sources"
+fi
+
+# --symlink-install links the Python sources into the install space, so only build inputs
+# (manifests, setup files, interface definitions) call for a rebuild.
+src_hash="$( (cd "$root" && find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg \
+  -o -name CMakeLists.txt -o -name '*.msg' -o -name '*.srv' -o -name '*.action' -o -path '*/resource/*' \) \
+  | LC_ALL=C sort | xargs sha256sum) | sha256sum | cut -d' ' -f1)"
+if [ "$(cat "$ws/install/.hop-sources" 2>/dev/null)" != "$src_hash" ]; then
+  echo "setup: colcon build in $ws"
+  mkdir -p "$ws"
+  (
+    cd "$ws" || exit 1
+    export PATH="$venv/bin:$PATH" CMAKE_PREFIX_PATH="$venv" AMENT_PREFIX_PATH="$venv"
+    [ -n "${CMAKE:-}" ] && export CMAKE_COMMAND="$CMAKE"
+    "$venv/bin/colcon" --log-base log build --base-paths ../src --symlink-install \
+      --event-handlers console_direct- summary- \
+      --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF
+  ) >>"$log" 2>&1 || fail "colcon build failed in $ws: $(grep -E 'Error|error:' "$log" | tail -n 1 | cut -c1-200) (full log: $log)"
+  echo "$src_hash" > "$ws/install/.hop-sources"
+fi
+
+mkdir -p "$venv/bin"
+cat > "$venv/bin/hop" <<SHIM
+#!/usr/bin/env bash
+# The hop command from the colcon install, with the workspace sourced when it is not already.
+case ":\${AMENT_PREFIX_PATH:-}:" in
+  *":$ws/install/hop_sim:"*) ;;
+  *) source "$ws/install/setup.bash" ;;
+esac
+exec "$ws/install/hop_sim/lib/hop_sim/hop" "\$@"
+SHIM
+chmod +x "$venv/bin/hop"
+echo "setup: ready (source .venv/bin/activate && source ros2_ws/install/setup.bash)"
