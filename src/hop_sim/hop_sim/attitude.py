@@ -10,11 +10,11 @@ Convention (the one in ``docs/conventions.md``, used by every module of the stac
   (Hamilton product): ``dq/dt = 0.5 * q (x) [omega_rel, 0]``, which gives
   ``dR/dt = R [omega_rel]_x``.
 
-Relation to the paper. The paper's eq. 5 is ``dq/dt = 0.5 * Omega(omega) q`` with
-``Omega(omega) = [[-[omega]_x, omega], [-omega^T, 0]]`` and its eq. 6 is Shuster's attitude
+Relation to the paper. The paper's eq. 5 is ``dq/dt = 0.5 * W(omega) q`` with the 4x4 rate
+matrix ``W(omega) = [[-[omega]_x, omega], [-omega^T, 0]]`` and its eq. 6 is Shuster's attitude
 matrix ``C_b^n(q) = (q4^2 - |e|^2) I + 2 e e^T - 2 q4 [e]_x``. Compared term by term:
 
-- eq. 5 is *the same equation* as ours: ``0.5 * Omega(omega) q == 0.5 * q (x) [omega, 0]``
+- eq. 5 is *the same equation* as ours: ``0.5 * W(omega) q == 0.5 * q (x) [omega, 0]``
   component by component, so the paper's four numbers and ours evolve identically and name
   the same attitude;
 - eq. 6 is the *transpose* of ours: ``C_b^n(q) == R(q).T == R(q*)`` with
@@ -92,7 +92,7 @@ def quat_derivative(q: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
 
     ``omega_body`` is the shell's angular velocity relative to the frame ``q`` is measured
     in, in body components (rad/s). Numerically identical to the paper's
-    ``0.5 * Omega(omega) q``.
+    ``0.5 * W(omega) q``.
     """
     x, y, z, w = np.asarray(q, dtype=float).tolist()
     p, r, s = np.asarray(omega_body, dtype=float).tolist()

@@ -27,12 +27,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .attitude import quat_derivative, rotation_matrix
-from .flywheel import BrakeCommand
+from .flywheel import BrakeCommand, BrakePhase
 from .gravity import GravityModel
 from .rover import RoverModel
 
 __all__ = [
     "STATE_SIZE",
+    "BrakeLaw",
     "WrenchFn",
     "angular_momentum_world",
     "energy",
@@ -43,18 +44,22 @@ __all__ = [
 
 STATE_SIZE = 13
 
+BrakeLaw = BrakeCommand | BrakePhase
+"""The whole brake law, or one smooth piece of it (``BrakeCommand.phase``) for integrating
+between breakpoints."""
+
 WrenchFn = Callable[[float, NDArray[np.float64]], tuple[ArrayLike, ArrayLike]]
 """``(t, y) -> (F_c, M_c)``: contact force (N) and moment about the CoM (N m), frame components."""
 
 
 def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    # np.cross costs ~10 us on 3-vectors through its generic broadcasting; this ~1 us.
+    # np.cross costs ~15 us on two 3-vectors (generic broadcasting); this costs ~0.5 us.
     ax, ay, az = a.tolist()
     bx, by, bz = b.tolist()
     return np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
 
 
-def wheel_momentum(t: float, model: RoverModel, brake: BrakeCommand | None
+def wheel_momentum(t: float, model: RoverModel, brake: BrakeLaw | None
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(I_f omega_f, I_f omega_f')`` in body components at time ``t`` (eqs. 2-4).
 
@@ -63,18 +68,20 @@ def wheel_momentum(t: float, model: RoverModel, brake: BrakeCommand | None
     if brake is None:
         return np.zeros(3), np.zeros(3)
     wheels = model.flywheels
-    return (wheels.momentum_body(brake.relative_speeds(t)),
-            wheels.momentum_body(brake.relative_accels(t)))
+    # Only the braked pair accelerates, both its wheels alike about the pair's axis.
+    h_f_dot = np.zeros(3)
+    h_f_dot[brake.axis] = 2.0 * wheels.spin_inertia_kg_m2 * brake.pair_accel(t)
+    return wheels.momentum_body(brake.relative_speeds(t)), h_f_dot
 
 
 def rhs(t: float, y: NDArray[np.float64], model: RoverModel, gravity: GravityModel,
-        brake: BrakeCommand | None = None, wrench_fn: WrenchFn | None = None
+        brake: BrakeLaw | None = None, wrench_fn: WrenchFn | None = None
         ) -> NDArray[np.float64]:
     """``dy/dt`` (13,) of eqs. 1, 4 and 5; the signature ``solve_ivp(fun, ..., args=...)`` takes.
 
     ``brake=None``: wheels at rest relative to the shell; ``wrench_fn=None``: no contact.
     The wheel acceleration jumps at ``brake.breakpoints``: integrate up to each of them
-    rather than across.
+    rather than across, passing ``brake.phase(start of the interval)`` as ``brake``.
     """
     r = y[0:3]
     v = y[3:6]
@@ -83,9 +90,13 @@ def rhs(t: float, y: NDArray[np.float64], model: RoverModel, gravity: GravityMod
     rot = rotation_matrix(q)
     spin = gravity.spin_rad_s
 
-    accel = gravity.acceleration(r) - 2.0 * _cross(spin, v) - _cross(
-        spin, _cross(spin, r - gravity.center_m))
+    accel = gravity.acceleration(r)
     torque_body = -_cross(omega, model.inertia @ omega)
+    if spin.any():
+        accel = accel - 2.0 * _cross(spin, v) - _cross(spin, _cross(spin, r - gravity.center_m))
+        omega_rel = omega - spin @ rot
+    else:
+        omega_rel = omega
     if wrench_fn is not None:
         force, moment = wrench_fn(t, y)
         accel = accel + np.asarray(force) / model.mass_kg
@@ -97,13 +108,13 @@ def rhs(t: float, y: NDArray[np.float64], model: RoverModel, gravity: GravityMod
     dy = np.empty(STATE_SIZE)
     dy[0:3] = v
     dy[3:6] = accel
-    dy[6:10] = quat_derivative(q, omega - spin @ rot)
+    dy[6:10] = quat_derivative(q, omega_rel)
     dy[10:13] = model.inertia_inv @ torque_body
     return dy
 
 
 def angular_momentum_world(y: NDArray[np.float64], model: RoverModel, t: float = 0.0,
-                           brake: BrakeCommand | None = None) -> NDArray[np.float64]:
+                           brake: BrakeLaw | None = None) -> NDArray[np.float64]:
     """Angular momentum about the CoM, ``R(q) (I omega + I_f omega_f)``, in frame components.
 
     Constant in torque-free motion in a non-spinning frame, through braking and lock-up
@@ -115,7 +126,7 @@ def angular_momentum_world(y: NDArray[np.float64], model: RoverModel, t: float =
 
 
 def energy(y: NDArray[np.float64], model: RoverModel, gravity: GravityModel, t: float = 0.0,
-           brake: BrakeCommand | None = None) -> float:
+           brake: BrakeLaw | None = None) -> float:
     """Mechanical energy (J): translational and rotational kinetic energy plus ``m U(r)``.
 
     Rotational kinetic energy, wheels included: ``0.5 omega.I omega + omega.(I_f omega_f)
@@ -140,5 +151,5 @@ def jacobi_integral(y: NDArray[np.float64], gravity: GravityModel) -> float:
     """``0.5 |v|^2 - 0.5 |Omega x (r - c)|^2 + U(r)`` (J/kg), conserved by eq. 1 without contact."""
     y = np.asarray(y, dtype=float)
     v = y[3:6]
-    lever = np.cross(gravity.spin_rad_s, y[0:3] - gravity.center_m)
+    lever = _cross(gravity.spin_rad_s, y[0:3] - gravity.center_m)
     return float(0.5 * v @ v - 0.5 * lever @ lever + gravity.potential(y[0:3]))

@@ -8,19 +8,21 @@ normal), so the ``-y`` wheel spinning at ``+100 rad/s`` turns the same way as th
 wheel at ``+100 rad/s``. The paper spins both y wheels the same way, along ``+y``.
 
 A ring's spin inertia is ``m r^2``; the wheels' relative spin adds ``I_f omega_f`` to the
-rover's angular momentum (``FlywheelSet.momentum_body``, with the axis matrix ``FlywheelSet.axes``). The rover's mass and inertia
-already contain the wheels held fixed to the shell (see ``rover.py``), so the rings'
-diametral inertia ``m r^2 / 2`` is not needed here.
+rover's angular momentum (``FlywheelSet.momentum_body``, with the axis matrix
+``FlywheelSet.axes``). The rover's mass and inertia already contain the wheels held fixed to
+the shell (see ``rover.py``), so the rings' diametral inertia ``m r^2 / 2`` is not needed here.
 
 The wheels are not integrated: their relative speeds are a known function of time, the
 brake law of eq. 2 as given by a ``BrakeCommand``. The relative acceleration jumps at the
 brake's start and where the deceleration stops (brake end or lock-up); an integrator
-should stop at ``BrakeCommand.breakpoints`` instead of stepping across them.
+should stop at ``BrakeCommand.breakpoints`` instead of stepping across them, and integrate
+each interval with the smooth piece ``BrakeCommand.phase(start of the interval)``.
 """
 
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +33,7 @@ __all__ = [
     "RPM",
     "WHEEL_NAMES",
     "BrakeCommand",
+    "BrakePhase",
     "FlywheelError",
     "FlywheelSet",
 ]
@@ -52,7 +55,9 @@ class FlywheelError(ValueError):
     """A flywheel or brake parameter out of range; ``key`` is the config key."""
 
     def __init__(self, key: str, value: object, allowed: str) -> None:
-        super().__init__(f"{key} = {value!r}: {allowed}")
+        # Arrays print as nested lists: one line, and the way they are written in YAML.
+        shown = value.tolist() if isinstance(value, np.ndarray) else value
+        super().__init__(f"{key} = {shown!r}: {allowed}")
         self.key = key
 
 
@@ -112,8 +117,70 @@ class FlywheelSet:
         return self.spin_inertia_kg_m2 * (np.asarray(relative_speeds, dtype=float) @ _AXES)
 
 
+class _PairLaw(ABC):
+    """All six wheels from a law for the braked pair; the other wheels keep ``_base`` speeds."""
+
+    pair: str
+    _base: NDArray[np.float64]
+
+    @abstractmethod
+    def pair_speed(self, t: float) -> float:
+        """Signed relative speed of each wheel of the braked pair at time ``t`` (rad/s)."""
+
+    @abstractmethod
+    def pair_accel(self, t: float) -> float:
+        """Relative angular acceleration of each wheel of the braked pair (rad/s^2)."""
+
+    @property
+    def wheels(self) -> tuple[int, int]:
+        """Indices of the braked pair's two wheels."""
+        return _PAIR_WHEELS[self.pair]
+
+    @property
+    def axis(self) -> int:
+        """Index (0, 1, 2) of the braked pair's body axis."""
+        return PAIRS.index(self.pair)
+
+    def relative_speeds(self, t: float) -> NDArray[np.float64]:
+        """(6,) relative speeds of all wheels at time ``t`` (rad/s)."""
+        speeds = self._base.copy()
+        i, j = _PAIR_WHEELS[self.pair]
+        speeds[i] = speeds[j] = self.pair_speed(t)
+        return speeds
+
+    def relative_accels(self, t: float) -> NDArray[np.float64]:
+        """(6,) relative angular accelerations of all wheels at time ``t`` (rad/s^2)."""
+        accels = np.zeros(6)
+        i, j = _PAIR_WHEELS[self.pair]
+        accels[i] = accels[j] = self.pair_accel(t)
+        return accels
+
+
 @dataclass(frozen=True)
-class BrakeCommand:
+class BrakePhase(_PairLaw):
+    """One smooth piece of a brake law: the pair's speed ``speed0 + accel (t - t0)``.
+
+    Made by ``BrakeCommand.phase``. Being smooth, it can be evaluated up to and at the end of
+    its interval, where it gives the left limit of the piecewise law.
+    """
+
+    pair: str
+    t0_s: float
+    speed0_rad_s: float
+    accel_rad_s2: float
+    _base: NDArray[np.float64] = field(repr=False, compare=False)
+
+    def pair_speed(self, t: float) -> float:
+        """Signed relative speed of each wheel of the braked pair (rad/s)."""
+        return self.speed0_rad_s + self.accel_rad_s2 * (t - self.t0_s)
+
+    def pair_accel(self, t: float) -> float:
+        """Relative angular acceleration of each wheel of the braked pair (rad/s^2)."""
+        return self.accel_rad_s2
+
+
+@dataclass(frozen=True)
+class BrakeCommand(_PairLaw):
     """One brake command: which pair, how fast it spins, how hard and how long it is braked.
 
     Fields (config keys ``brake.<field>``):
@@ -137,7 +204,8 @@ class BrakeCommand:
     ``omega_f0`` before the brake, ``omega_f0 - s beta tau`` while it acts, then constant. If
     the speed reaches zero while the brake still acts (``|omega_f0| <= beta t_c``), the wheel
     locks to the shell at ``t_lock_s`` and stays at zero relative speed: it never reverses.
-    Values are right-continuous at the breakpoints, as eq. 2 is at ``t_c``.
+    Values are right-continuous at the breakpoints, as eq. 2 is at ``t_c``; an integrator
+    that stops there should integrate each interval with ``phase``.
     """
 
     pair: str = "y"
@@ -172,8 +240,8 @@ class BrakeCommand:
         wheels = _PAIR_WHEELS[self.pair]
         if np.any(base[list(wheels)] != 0.0):
             raise FlywheelError("brake.other_speeds_rad_s", others,
-                                f"entries {wheels[0]} and {wheels[1]} (the braked pair "
-                                f"{self.pair}) must be 0: their speed is brake.omega_f0_rad_s")
+                                f"must be 0 at entries {wheels[0]} and {wheels[1]} (the braked "
+                                f"pair {self.pair}), whose speed is brake.omega_f0_rad_s")
         t_end = t_start + t_c
         t_lock: float | None = None
         if abs(omega_f0) <= beta * t_c:
@@ -192,17 +260,12 @@ class BrakeCommand:
         object.__setattr__(self, "_base", base)
 
     @property
-    def wheels(self) -> tuple[int, int]:
-        """Indices of the braked pair's two wheels."""
-        return _PAIR_WHEELS[self.pair]
-
-    @property
     def breakpoints(self) -> tuple[float, ...]:
         """Times where the relative acceleration jumps (brake start; brake end or lock-up).
 
         Empty when the brake never decelerates anything (``beta t_c == 0`` or a still wheel).
         """
-        if self.t_stop_s > self.t_start_s:
+        if self.beta_rad_s2 > 0.0 and self.t_stop_s > self.t_start_s:
             return (self.t_start_s, self.t_stop_s)
         return ()
 
@@ -221,16 +284,17 @@ class BrakeCommand:
             return -math.copysign(self.beta_rad_s2, self.omega_f0_rad_s)
         return 0.0
 
-    def relative_speeds(self, t: float) -> NDArray[np.float64]:
-        """(6,) relative speeds of all wheels at time ``t`` (rad/s), eq. 2 with lock-up."""
-        speeds = self._base.copy()
-        i, j = _PAIR_WHEELS[self.pair]
-        speeds[i] = speeds[j] = self.pair_speed(t)
-        return speeds
+    def phase(self, t: float) -> BrakePhase:
+        """The smooth piece of the law in force at ``t``, valid up to the next breakpoint.
 
-    def relative_accels(self, t: float) -> NDArray[np.float64]:
-        """(6,) relative angular accelerations of all wheels at time ``t`` (rad/s^2)."""
-        accels = np.zeros(6)
-        i, j = _PAIR_WHEELS[self.pair]
-        accels[i] = accels[j] = self.pair_accel(t)
-        return accels
+        Integrate each interval ``[a, b]`` between breakpoints with ``phase(a)`` as the brake:
+        an integrator's last stages evaluate the law at ``b`` itself, where this one gives the
+        left limit instead of the next piece's jump.
+        """
+        if t < self.t_start_s:
+            t0, speed0, accel = self.t_start_s, self.omega_f0_rad_s, 0.0
+        elif t < self.t_stop_s:
+            t0, speed0, accel = self.t_start_s, self.omega_f0_rad_s, self.pair_accel(t)
+        else:
+            t0, speed0, accel = self.t_stop_s, self.pair_speed(self.t_stop_s), 0.0
+        return BrakePhase(self.pair, t0, speed0, accel, self._base)

@@ -32,7 +32,9 @@ class GravityError(ValueError):
     """A gravity parameter out of range; ``key`` is the config key."""
 
     def __init__(self, key: str, value: object, allowed: str) -> None:
-        super().__init__(f"{key} = {value!r}: {allowed}")
+        # Arrays print as nested lists: one line, and the way they are written in YAML.
+        shown = value.tolist() if isinstance(value, np.ndarray) else value
+        super().__init__(f"{key} = {shown!r}: {allowed}")
         self.key = key
 
 
@@ -106,7 +108,11 @@ class UniformGravity:
 
     def acceleration(self, r: ArrayLike) -> NDArray[np.float64]:
         """``g`` broadcast to the shape of ``r`` (read-only)."""
-        return np.broadcast_to(self.vector_m_s2, np.shape(r))
+        shape = np.shape(r)
+        if shape == (3,):
+            # The dynamics' hot path: the stored read-only vector, no allocation.
+            return self.vector_m_s2
+        return np.broadcast_to(self.vector_m_s2, shape)
 
     def potential(self, r: ArrayLike) -> NDArray[np.float64] | float:
         """``-g . r`` (J/kg)."""
@@ -136,6 +142,11 @@ class PointMassGravity:
     def acceleration(self, r: ArrayLike) -> NDArray[np.float64]:
         """``-GM (r - c) / |r - c|^3`` (m/s^2)."""
         d = np.asarray(r, dtype=float) - self.center_m
+        if d.ndim == 1:
+            # The dynamics' hot path: float arithmetic beats numpy reductions on 3 numbers.
+            dx, dy, dz = d.tolist()
+            k = -self.gm_m3_s2 / (dx * dx + dy * dy + dz * dz) ** 1.5
+            return np.array([k * dx, k * dy, k * dz])
         dist = np.linalg.norm(d, axis=-1, keepdims=True)
         return (-self.gm_m3_s2) * d / (dist * dist * dist)
 

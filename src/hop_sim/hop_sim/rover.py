@@ -32,7 +32,9 @@ class RoverError(ValueError):
     """A rover parameter out of range; ``key`` is the config key."""
 
     def __init__(self, key: str, value: object, allowed: str) -> None:
-        super().__init__(f"{key} = {value!r}: {allowed}")
+        # Arrays print as nested lists: one line, and the way they are written in YAML.
+        shown = value.tolist() if isinstance(value, np.ndarray) else value
+        super().__init__(f"{key} = {shown!r}: {allowed}")
         self.key = key
 
 
@@ -42,7 +44,8 @@ def cube_vertices(edge_m: float) -> NDArray[np.float64]:
     return np.array([[sx, sy, sz] for sx in (-h, h) for sy in (-h, h) for sz in (-h, h)])
 
 
-def _array(key: str, value: object, shape: tuple[int | None, ...], what: str) -> NDArray[np.float64]:
+def _array(key: str, value: object, shape: tuple[int | None, ...],
+           what: str) -> NDArray[np.float64]:
     """``value`` as a finite float array whose shape matches ``shape`` (``None``: any length)."""
     try:
         arr = np.array(value, dtype=float)

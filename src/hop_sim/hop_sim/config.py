@@ -1,0 +1,157 @@
+"""Configuration: ROS 2 parameter files -> flat dotted keys -> validated model objects.
+
+Files are in ROS 2 parameter-file form (``node_name: {ros__parameters: {...}}`` or ``/**:``);
+nested mappings flatten to dotted keys (``contact.friction_mu``), which are also the names of
+the simulator node's ROS parameters and of ``--set key.path=value`` overrides. Every key has a
+default in ``DEFAULTS``; an unknown key, a value of the wrong type, or a value out of range is a
+``ConfigError`` whose one-line message names the key.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import yaml
+
+RPM = 2.0 * math.pi / 60.0
+
+# The paper's take-off setup (its §2.2 and Table 1; SPEC §5). Units are in the key names.
+DEFAULTS: dict[str, Any] = {
+    "rover.edge_m": 0.20,                  # the default hull: a cube of this edge
+    "rover.vertices_m": [],                # or any convex hull: flat list x0, y0, z0, x1, ... (body axes)
+    "rover.com_offset_m": [0.0, 0.0, 0.0], # centre of mass in the hull's frame
+    "rover.mass_kg": 20.0,                 # whole rover, the six wheels included
+    "rover.inertia_kg_m2": [],             # [] homogeneous cube; 3 principal or 9 values (about the CoM)
+    "rover.flywheels.mass_kg": 1.0,
+    "rover.flywheels.diameter_m": 0.20,
+    "contact.youngs_modulus_pa": 4.72e5,
+    "contact.poisson_ratio": 0.4,
+    "contact.layer_thickness_m": 0.02,
+    "contact.damping_n_s_m3": 1.0e8,
+    "contact.damping_depth_m": 0.02,
+    "contact.friction_mu": 0.45,
+    "contact.v_eps_m_s": 1.0e-3,
+    "gravity.model": "uniform",            # "uniform" or "point_mass"
+    "gravity.g_m_s2": 1.0e-4,
+    "gravity.gm_m3_s2": 0.0,               # point_mass: GM of the asteroid
+    "gravity.radius_m": 0.0,               # point_mass: terrain origin this far above the centre
+    "gravity.spin_period_s": 0.0,          # point_mass: rotation period about +z; 0 = none
+    "brake.pair": "y",
+    "brake.omega_f0_rad_s": 5000.0 * RPM,  # 5000 rpm
+    "brake.beta_rad_s2": 104.72,
+    "brake.t_c_s": 0.05,
+    "terrain.preset": "flat",
+    "terrain.seed": 0,
+    "start.x_m": 0.0,
+    "start.y_m": 0.0,
+    "start.yaw_rad": 0.0,
+    "integrator.method": "LSODA",
+    "integrator.rtol": 1.0e-8,
+    "integrator.atol_scale": 1.0,          # multiplies every absolute tolerance
+    "integrator.max_step_s": 0.0,          # 0: unlimited
+    "hop.max_time_s": 3000.0,              # give up following a hop after this long
+    "hop.settle_speed_m_s": 1.0e-4,        # at rest: CoM speed and |omega| r below this ...
+    "hop.settle_time_s": 2.0,              # ... for this long while in contact
+}
+
+
+class ConfigError(ValueError):
+    """Bad configuration; the message is one line naming the key."""
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def parameters_from_file(path: str | pathlib.Path) -> dict[str, Any]:
+    """The flat parameters of a ROS 2 parameter file (all node sections merged, in order)."""
+    path = pathlib.Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if document is None:
+        return {}
+    if not isinstance(document, Mapping):
+        raise ConfigError(f"{path}: expected 'node_name: {{ros__parameters: ...}}' at the top")
+    flat: dict[str, Any] = {}
+    for node, section in document.items():
+        if not isinstance(section, Mapping) or "ros__parameters" not in section:
+            raise ConfigError(f"{path}: section '{node}' has no 'ros__parameters' mapping")
+        params = section["ros__parameters"] or {}
+        if not isinstance(params, Mapping):
+            raise ConfigError(f"{path}: '{node}.ros__parameters' must be a mapping")
+        flat.update(_flatten(params))
+    return flat
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key.path=value`` with the value parsed as YAML (``0.75``, ``flat``, ``[1, 2]``)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set {text!r}: expected key.path=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        raise ConfigError(f"--set {key.strip()}: cannot parse value {raw!r}") from None
+    return key.strip(), value
+
+
+def _check_type(key: str, value: Any) -> Any:
+    default = DEFAULTS[key]
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key} = {value!r}: must be true or false")
+        return value
+    if isinstance(default, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key} = {value!r}: must be a number")
+        if not math.isfinite(value):
+            raise ConfigError(f"{key} = {value!r}: must be finite")
+        if isinstance(default, int) and not isinstance(default, bool):
+            if float(value) != int(value):
+                raise ConfigError(f"{key} = {value!r}: must be an integer")
+            return int(value)
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{key} = {value!r}: must be a string")
+        return value
+    if isinstance(default, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key} = {value!r}: must be a list of numbers")
+        for item in value:
+            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+                raise ConfigError(f"{key} = {value!r}: must be a list of finite numbers")
+        return [float(item) for item in value]
+    raise ConfigError(f"{key}: unsupported type")
+
+
+def merge(*layers: Mapping[str, Any]) -> dict[str, Any]:
+    """Defaults overlaid by each layer in turn; unknown keys and wrong types are errors."""
+    config = dict(DEFAULTS)
+    for layer in layers:
+        for key, value in layer.items():
+            if key not in DEFAULTS:
+                raise ConfigError(f"{key}: unknown configuration key")
+            config[key] = _check_type(key, value)
+    return config
+
+
+def load(path: str | pathlib.Path | None = None, overrides: Iterable[str] = ()) -> dict[str, Any]:
+    """Defaults, then the file (if any), then ``key=value`` overrides, as a flat dict."""
+    file_layer = parameters_from_file(path) if path is not None else {}
+    override_layer = dict(parse_override(text) for text in overrides)
+    return merge(file_layer, override_layer)

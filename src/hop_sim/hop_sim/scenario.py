@@ -1,0 +1,145 @@
+"""A configured hop: config dict -> rover, contact, terrain, gravity, brake and start state.
+
+This is the one way every front end (``hop takeoff``, the simulator node, studies) turns a
+configuration into a simulation; they differ only in what they do with the ``HopResult``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .attitude import quat_from_rotvec, rotation_matrix
+from .config import ConfigError
+from .contact import ContactParams
+from .dynamics import STATE_SIZE
+from .flywheel import BrakeCommand, FlywheelSet
+from .gravity import GravityModel, PointMassGravity, UniformGravity
+from .rover import RoverModel
+from .simulate import HopResult, HopSettings, HopSimulation, IntegratorSettings
+from .terrain import FlatTerrain
+
+
+def _as_config_error(build, *args, **kwargs):
+    """Model classes raise ValueError naming the key; the front ends expect ConfigError."""
+    try:
+        return build(*args, **kwargs)
+    except ConfigError:
+        raise
+    except ValueError as exc:
+        raise ConfigError(str(exc).splitlines()[0]) from None
+
+
+def rover_from_config(cfg: dict[str, Any]) -> RoverModel:
+    wheels = FlywheelSet(mass_kg=cfg["rover.flywheels.mass_kg"],
+                         diameter_m=cfg["rover.flywheels.diameter_m"])
+    flat = cfg["rover.vertices_m"]
+    if flat and len(flat) % 3:
+        raise ConfigError(f"rover.vertices_m: {len(flat)} numbers, must be x, y, z triples")
+    vertices = np.reshape(flat, (-1, 3)) if flat else None
+    inertia = cfg["rover.inertia_kg_m2"]
+    if len(inertia) == 3:
+        inertia = np.diag(inertia)
+    elif len(inertia) == 9:
+        inertia = np.reshape(inertia, (3, 3))
+    elif inertia:
+        raise ConfigError(f"rover.inertia_kg_m2: {len(inertia)} numbers, must be 3 (principal) or 9")
+    else:
+        inertia = None
+    return RoverModel(mass_kg=cfg["rover.mass_kg"], edge_m=cfg["rover.edge_m"], vertices_m=vertices,
+                      com_offset_m=cfg["rover.com_offset_m"], inertia_kg_m2=inertia, flywheels=wheels)
+
+
+def contact_from_config(cfg: dict[str, Any]) -> ContactParams:
+    return ContactParams(
+        youngs_modulus_pa=cfg["contact.youngs_modulus_pa"], poisson_ratio=cfg["contact.poisson_ratio"],
+        layer_thickness_m=cfg["contact.layer_thickness_m"], damping_n_s_m3=cfg["contact.damping_n_s_m3"],
+        damping_depth_m=cfg["contact.damping_depth_m"], friction_mu=cfg["contact.friction_mu"],
+        v_eps_m_s=cfg["contact.v_eps_m_s"])
+
+
+def gravity_from_config(cfg: dict[str, Any]) -> GravityModel:
+    model = cfg["gravity.model"]
+    if model == "uniform":
+        return UniformGravity(g_m_s2=cfg["gravity.g_m_s2"])
+    if model == "point_mass":
+        radius = cfg["gravity.radius_m"]
+        if not radius > 0:
+            raise ConfigError(f"gravity.radius_m = {radius!r}: must be > 0 for gravity.model = point_mass")
+        period = cfg["gravity.spin_period_s"]
+        if period < 0:
+            raise ConfigError(f"gravity.spin_period_s = {period!r}: must be >= 0 (0: no spin)")
+        spin = (0.0, 0.0, 2.0 * math.pi / period) if period > 0 else (0.0, 0.0, 0.0)
+        return PointMassGravity(gm_m3_s2=cfg["gravity.gm_m3_s2"], center_m=(0.0, 0.0, -radius),
+                                spin_rad_s=spin)
+    raise ConfigError(f"gravity.model = {model!r}: must be uniform or point_mass")
+
+
+def brake_from_config(cfg: dict[str, Any], t_start_s: float = 0.0) -> BrakeCommand:
+    return BrakeCommand(pair=cfg["brake.pair"], omega_f0_rad_s=cfg["brake.omega_f0_rad_s"],
+                        beta_rad_s2=cfg["brake.beta_rad_s2"], t_c_s=cfg["brake.t_c_s"],
+                        t_start_s=t_start_s)
+
+
+def terrain_from_config(cfg: dict[str, Any]):
+    preset = cfg["terrain.preset"]
+    if preset == "flat":
+        return FlatTerrain()
+    raise ConfigError(f"terrain.preset = {preset!r}: unknown preset (available: flat)")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a hop needs, built and validated from one configuration."""
+
+    config: dict[str, Any]
+    simulation: HopSimulation
+    brake: BrakeCommand
+
+    def resting_state(self, x_m: float, y_m: float, yaw_rad: float) -> NDArray[np.float64]:
+        """The rover at rest on the ground at (x, y), turned by ``yaw`` about +z, sunk into the
+        elastic layer by its static penetration m g / (c_l A) so the run starts in equilibrium."""
+        sim = self.simulation
+        q = quat_from_rotvec([0.0, 0.0, yaw_rad])
+        vertices = sim.model.hull_vertices @ rotation_matrix(q).T
+        y = np.zeros(STATE_SIZE)
+        y[0:3] = (x_m, y_m, -vertices[:, 2].min())
+        y[6:10] = q
+        probe = 1e-9
+        y[2] -= probe
+        area = float(sim.terrain.elements(sim.placed_hull(y)).area.sum())
+        g_down = -float(sim.gravity.acceleration(y[0:3])[2])
+        if area > 0.0 and g_down > 0.0:
+            y[2] += probe - sim.model.mass_kg * g_down / (sim.contact.c_l * area)
+        else:
+            y[2] += probe
+        return y
+
+    def start_state(self) -> NDArray[np.float64]:
+        cfg = self.config
+        return self.resting_state(cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"])
+
+    def run(self, follow: str = "takeoff") -> HopResult:
+        return self.simulation.run(self.start_state(), self.brake, t0=0.0, follow=follow)
+
+
+def build(cfg: dict[str, Any]) -> Scenario:
+    """Validate ``cfg`` (a ``config.load`` result) and build the scenario it describes."""
+    model = _as_config_error(rover_from_config, cfg)
+    contact = _as_config_error(contact_from_config, cfg)
+    gravity = _as_config_error(gravity_from_config, cfg)
+    brake = _as_config_error(brake_from_config, cfg)
+    terrain = terrain_from_config(cfg)
+    integrator = _as_config_error(
+        IntegratorSettings, method=cfg["integrator.method"], rtol=cfg["integrator.rtol"],
+        atol_scale=cfg["integrator.atol_scale"],
+        max_step_s=cfg["integrator.max_step_s"] if cfg["integrator.max_step_s"] > 0 else math.inf)
+    hop = _as_config_error(HopSettings, max_time_s=cfg["hop.max_time_s"],
+                           settle_speed_m_s=cfg["hop.settle_speed_m_s"],
+                           settle_time_s=cfg["hop.settle_time_s"])
+    simulation = _as_config_error(HopSimulation, model, contact, terrain, gravity, integrator, hop)
+    return Scenario(config=cfg, simulation=simulation, brake=brake)

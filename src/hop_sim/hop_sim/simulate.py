@@ -1,0 +1,312 @@
+"""One hop, integrated: brake, take-off, flight, touchdown, bounces, rest (SPEC §3).
+
+The equations of motion (``dynamics.rhs``) are integrated with SciPy's ``solve_ivp`` (LSODA by
+default: it switches between a stiff BDF and a non-stiff Adams method, which suits a hop that
+alternates stiff contact and free flight), with error control on every state component and
+event location at:
+
+- contact end / start: zero crossings of the terrain's signed gap (``terrain.gap``);
+- apex: the centre of mass stops rising along the local vertical (gravity's up direction);
+- the brake's breakpoints (start, release, lock-up), where the wheel acceleration jumps, are
+  segment ends rather than events; each segment integrates one smooth piece of the law.
+
+Take-off is the instant contact ends for good: a contact end after which the centre of mass
+reaches its apex without touching the terrain again. Each contact end that is followed by a
+new contact before the apex is a micro-contact (paper §3.1.1). After take-off the flight
+continues to the first touchdown; later contact starts count as bounces, and the rover is at
+rest when its centre-of-mass speed and its rim speed (|omega| times the hull radius) stay
+below ``settle_speed_m_s`` for ``settle_time_s`` while in contact.
+
+Absolute tolerances: the resting penetration of the paper's cube is m g / (c_l A) ~ 1e-9 m, so
+positions carry an absolute tolerance of 1e-13 m (times ``atol_scale``), velocities 1e-11 m/s,
+quaternion components 1e-12, body rates 1e-11 rad/s; ``rtol`` applies on top.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from .attitude import rotation_matrix
+from .contact import ContactParams, contact_wrench
+from .dynamics import STATE_SIZE, BrakeLaw, rhs
+from .flywheel import BrakeCommand
+from .geometry import ContactElements, ConvexPolyhedron
+from .gravity import GravityModel
+from .rover import RoverModel
+
+_ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
+
+
+class TerrainModel(Protocol):
+    def elements(self, hull: ConvexPolyhedron) -> ContactElements: ...
+    def gap(self, vertices: NDArray[np.float64]) -> float: ...
+
+
+class SimulationError(RuntimeError):
+    """The integration failed (diverged, step size underflow, non-finite state)."""
+
+
+@dataclass(frozen=True)
+class IntegratorSettings:
+    method: str = "LSODA"
+    rtol: float = 1e-8
+    atol_scale: float = 1.0
+    max_step_s: float = math.inf
+
+    def __post_init__(self) -> None:
+        if self.method not in ("LSODA", "BDF", "Radau"):
+            raise ValueError(f"integrator.method = {self.method!r}: must be LSODA, BDF or Radau (stiff solvers)")
+        if not (math.isfinite(self.rtol) and 1e-14 <= self.rtol <= 1e-3):
+            raise ValueError(f"integrator.rtol = {self.rtol!r}: must be in [1e-14, 1e-3]")
+        if not (math.isfinite(self.atol_scale) and self.atol_scale > 0):
+            raise ValueError(f"integrator.atol_scale = {self.atol_scale!r}: must be > 0")
+        if not self.max_step_s > 0:
+            raise ValueError(f"integrator.max_step_s = {self.max_step_s!r}: must be > 0")
+
+
+@dataclass(frozen=True)
+class HopSettings:
+    max_time_s: float = 3000.0
+    settle_speed_m_s: float = 1e-4
+    settle_time_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        for key in ("max_time_s", "settle_speed_m_s", "settle_time_s"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"hop.{key} = {value!r}: must be a finite number > 0")
+
+
+@dataclass(frozen=True)
+class Takeoff:
+    time_s: float                      # since the brake started
+    v_h_m_s: float
+    theta_h_rad: float
+    position_m: tuple[float, float, float]
+    velocity_m_s: tuple[float, float, float]
+    body_rates_rad_s: tuple[float, float, float]
+    micro_contacts: int
+
+
+@dataclass(frozen=True)
+class Touchdown:
+    time_s: float                      # since the brake started
+    position_m: tuple[float, float, float]
+    velocity_m_s: tuple[float, float, float]
+    distance_m: float                  # horizontal, from the take-off position
+
+
+@dataclass
+class HopResult:
+    ok: bool
+    error: str | None
+    takeoff: Takeoff | None = None
+    touchdown: Touchdown | None = None
+    settled: Touchdown | None = None
+    bounces: int = 0
+    contact_intervals: list[tuple[float, float]] = field(default_factory=list)
+    final_state: NDArray[np.float64] | None = None
+    final_time_s: float = 0.0
+    rhs_evaluations: int = 0
+    t: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    y: NDArray[np.float64] = field(default_factory=lambda: np.zeros((STATE_SIZE, 0)))
+
+    @property
+    def hop_distance_m(self) -> float | None:
+        """Horizontal distance from take-off to rest (to the first touchdown if not settled)."""
+        end = self.settled or self.touchdown
+        return None if end is None else end.distance_m
+
+
+def up_direction(gravity: GravityModel, r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Local vertical: against gravity at ``r``."""
+    g = gravity.acceleration(r)
+    norm = float(np.linalg.norm(g))
+    return np.array([0.0, 0.0, 1.0]) if norm == 0.0 else -g / norm
+
+
+def takeoff_angle(velocity: NDArray[np.float64], up: NDArray[np.float64]) -> float:
+    """Angle between the velocity and the local ground plane (rad), positive upwards."""
+    vertical = float(velocity @ up)
+    horizontal = float(np.linalg.norm(velocity - vertical * up))
+    return math.atan2(vertical, horizontal)
+
+
+class HopSimulation:
+    """A rover on a terrain under gravity: integrates hops from a given state."""
+
+    def __init__(self, model: RoverModel, contact: ContactParams, terrain: TerrainModel,
+                 gravity: GravityModel, integrator: IntegratorSettings = IntegratorSettings(),
+                 hop: HopSettings = HopSettings()) -> None:
+        self.model = model
+        self.contact = contact
+        self.terrain = terrain
+        self.gravity = gravity
+        self.integrator = integrator
+        self.hop = hop
+        self.hull = ConvexPolyhedron.from_vertices(model.hull_vertices)
+        self.hull_radius_m = float(np.linalg.norm(model.hull_vertices, axis=1).max())
+        self.rhs_evaluations = 0
+
+    # --- contact, as the dynamics see it -------------------------------------------------
+    def placed_hull(self, y: NDArray[np.float64]) -> ConvexPolyhedron:
+        return self.hull.transformed(rotation_matrix(y[6:10]), y[0:3])
+
+    def contact_state(self, y: NDArray[np.float64]):
+        """(elements, force, moment about the CoM, normal forces, friction forces), terrain frame."""
+        rot = rotation_matrix(y[6:10])
+        elements = self.terrain.elements(self.hull.transformed(rot, y[0:3]))
+        if len(elements) == 0:
+            zero = np.zeros(3)
+            return elements, zero, zero, np.zeros(0), np.zeros((0, 3))
+        omega_world = rot @ y[10:13]
+        force, moment, fn, ft = contact_wrench(elements, y[3:6], omega_world, y[0:3], self.contact)
+        return elements, force, moment, fn, ft
+
+    def _wrench(self, t: float, y: NDArray[np.float64]):
+        _, force, moment, _, _ = self.contact_state(y)
+        return force, moment
+
+    def gap(self, y: NDArray[np.float64]) -> float:
+        rot = rotation_matrix(y[6:10])
+        return self.terrain.gap(self.model.hull_vertices @ rot.T + y[0:3])
+
+    def _fun(self, brake: BrakeLaw | None):
+        model, gravity, wrench = self.model, self.gravity, self._wrench
+
+        def fun(t, y):
+            self.rhs_evaluations += 1
+            return rhs(t, y, model, gravity, brake, wrench)
+        return fun
+
+    # --- the hop ------------------------------------------------------------------------
+    def run(self, y0: NDArray[np.float64], brake: BrakeCommand | None, t0: float = 0.0,
+            follow: str = "rest") -> HopResult:
+        """Integrate from ``y0`` at ``t0`` with ``brake``; ``follow`` is ``"takeoff"``,
+        ``"touchdown"`` or ``"rest"`` (how far to follow the hop)."""
+        if follow not in ("takeoff", "touchdown", "rest"):
+            raise ValueError(f"follow = {follow!r}: must be takeoff, touchdown or rest")
+        self.rhs_evaluations = 0
+        settings, hop = self.integrator, self.hop
+        atol = _ATOL * settings.atol_scale
+        t_brake = brake.t_start_s if brake is not None else t0
+        t_end = t0 + hop.max_time_s
+        breakpoints = sorted(b for b in (brake.breakpoints if brake is not None else ()) if t0 < b < t_end)
+
+        result = HopResult(ok=False, error=None)
+        ts: list[NDArray[np.float64]] = [np.array([t0])]
+        ys: list[NDArray[np.float64]] = [np.asarray(y0, dtype=float)[:, None]]
+        t, y = t0, np.asarray(y0, dtype=float).copy()
+        in_contact = self.gap(y) < 0.0
+        contact_since = t if in_contact else None
+        candidate: Takeoff | None = None
+        takeoff_state: NDArray[np.float64] | None = None
+        micro_contacts = 0
+        calm_since: float | None = None
+
+        def gap_event(_t, yy):
+            return self.gap(yy)
+        gap_event.terminal = True
+
+        def apex_event(_t, yy):
+            return float(yy[3:6] @ up_direction(self.gravity, yy[0:3]))
+        apex_event.terminal = True
+        apex_event.direction = -1.0
+
+        while t < t_end:
+            gap_event.direction = 1.0 if in_contact else -1.0
+            events = [gap_event]
+            watching_apex = (not in_contact) and candidate is not None and result.takeoff is None
+            if watching_apex:
+                events.append(apex_event)
+            segment_end = next((b for b in breakpoints if b > t + 1e-15), t_end)
+            if in_contact and follow == "rest":
+                segment_end = min(segment_end, t + hop.settle_time_s)
+            # The brake law is smooth within a segment; its piece is taken at the segment start
+            # so the solver's last stage, at a breakpoint, still sees this piece.
+            fun = self._fun(brake.phase(t) if brake is not None else None)
+            try:
+                sol = solve_ivp(fun, (t, segment_end), y, method=settings.method, rtol=settings.rtol,
+                                atol=atol, events=events, max_step=settings.max_step_s)
+            except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+                result.error = f"integration failed at t = {t:.6g} s: {exc}"
+                break
+            if sol.status == -1 or not np.all(np.isfinite(sol.y)):
+                result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"
+                break
+            ts.append(sol.t[1:])
+            ys.append(sol.y[:, 1:])
+            t, y = float(sol.t[-1]), sol.y[:, -1].copy()
+            y[6:10] /= np.linalg.norm(y[6:10])
+
+            hit_gap = sol.status == 1 and len(sol.t_events[0]) > 0
+            hit_apex = sol.status == 1 and watching_apex and len(sol.t_events[1]) > 0
+            if hit_gap and in_contact:
+                in_contact = False
+                result.contact_intervals.append((contact_since, t))
+                calm_since = None
+                if result.takeoff is None:
+                    up = up_direction(self.gravity, y[0:3])
+                    v = y[3:6]
+                    candidate = Takeoff(
+                        time_s=t - t_brake, v_h_m_s=float(np.linalg.norm(v)),
+                        theta_h_rad=takeoff_angle(v, up), position_m=tuple(y[0:3]),
+                        velocity_m_s=tuple(v), body_rates_rad_s=tuple(y[10:13]),
+                        micro_contacts=micro_contacts)
+                    takeoff_state = y.copy()
+            elif hit_gap:
+                in_contact = True
+                contact_since = t
+                if result.takeoff is None:
+                    micro_contacts += 1
+                    candidate = None
+                else:
+                    result.bounces += 1
+                    if result.touchdown is None:
+                        result.touchdown = self._touchdown(t - t_brake, y, takeoff_state)
+                        if follow == "touchdown":
+                            result.ok = True
+                            break
+            elif hit_apex:
+                result.takeoff = candidate
+                if follow == "takeoff":
+                    result.ok = True
+                    break
+            elif in_contact and follow == "rest" and result.takeoff is not None:
+                calm_since = self._update_calm(sol, calm_since)
+                if calm_since is not None and t - calm_since >= hop.settle_time_s:
+                    result.settled = self._touchdown(t - t_brake, y, takeoff_state)
+                    result.ok = True
+                    break
+        else:
+            result.error = (f"hop not finished within hop.max_time_s = {hop.max_time_s:g} s "
+                            f"(follow = {follow})")
+        if in_contact and contact_since is not None:
+            result.contact_intervals.append((contact_since, t))
+        result.final_state = y
+        result.final_time_s = t
+        result.rhs_evaluations = self.rhs_evaluations
+        result.t = np.concatenate(ts)
+        result.y = np.concatenate(ys, axis=1)
+        return result
+
+    def _update_calm(self, sol, calm_since: float | None) -> float | None:
+        """Earliest time since which every step of the rover has been below the rest speed."""
+        speed = np.linalg.norm(sol.y[3:6], axis=0) + self.hull_radius_m * np.linalg.norm(sol.y[10:13], axis=0)
+        fast = np.flatnonzero(speed >= self.hop.settle_speed_m_s)
+        if len(fast) == 0:
+            return float(sol.t[0]) if calm_since is None else calm_since
+        last_fast = fast[-1]
+        return None if last_fast == len(sol.t) - 1 else float(sol.t[last_fast + 1])
+
+    @staticmethod
+    def _touchdown(time_s: float, y: NDArray[np.float64], takeoff_state: NDArray[np.float64] | None) -> Touchdown:
+        start = y[0:3] if takeoff_state is None else takeoff_state[0:3]
+        return Touchdown(time_s=time_s, position_m=tuple(y[0:3]), velocity_m_s=tuple(y[3:6]),
+                         distance_m=float(np.hypot(*(y[0:2] - start[0:2]))))
