@@ -52,6 +52,7 @@ DEFAULTS: dict[str, Any] = {
     "integrator.rtol": 1.0e-8,
     "integrator.atol_scale": 1.0,          # multiplies every absolute tolerance
     "integrator.max_step_s": 0.0,          # 0: unlimited
+    "integrator.max_rhs_evaluations": 500000,   # a hop that needs more has stalled: error result
     "hop.max_time_s": 3000.0,              # give up following a hop after this long
     "hop.settle_speed_m_s": 1.0e-4,        # at rest: CoM speed and |omega| r below this ...
     "hop.settle_time_s": 2.0,              # ... for this long while in contact
@@ -116,6 +117,13 @@ def _check_type(key: str, value: Any) -> Any:
             raise ConfigError(f"{key} = {value!r}: must be true or false")
         return value
     if isinstance(default, (int, float)):
+        if isinstance(value, str):
+            # PyYAML reads 4.72e5 (no dot in the mantissa, no exponent sign) as a string;
+            # ROS 2's parameter parser reads it as a double, and so do we.
+            try:
+                value = float(value)
+            except ValueError:
+                raise ConfigError(f"{key} = {value!r}: must be a number") from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{key} = {value!r}: must be a number")
         if not math.isfinite(value):

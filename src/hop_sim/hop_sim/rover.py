@@ -136,6 +136,13 @@ class RoverModel:
         except (QhullError, ValueError):
             raise RoverError("rover.vertices_m", self.vertices_m,
                              "must span a solid: at least 4 points not all in one plane") from None
+        inside = np.setdiff1d(np.arange(len(hull_vertices)), hull.vertices)
+        if len(inside):
+            # The contact model needs the rover's own surface; a listed point that is not a
+            # corner of its convex hull means the intended shape was not convex.
+            raise RoverError("rover.vertices_m", hull_vertices[inside[0]].tolist(),
+                             f"vertex {inside[0]} is not a corner of the convex hull: the rover "
+                             "must be convex, list only its corners")
         size = np.ptp(hull_vertices, axis=0).max()
         if np.any(hull.equations[:, 3] > _REL_TOL * size):
             raise RoverError("rover.com_offset_m", offset.tolist(),

@@ -136,7 +136,7 @@ def build(cfg: dict[str, Any]) -> Scenario:
     terrain = terrain_from_config(cfg)
     integrator = _as_config_error(
         IntegratorSettings, method=cfg["integrator.method"], rtol=cfg["integrator.rtol"],
-        atol_scale=cfg["integrator.atol_scale"],
+        atol_scale=cfg["integrator.atol_scale"], max_rhs_evaluations=cfg["integrator.max_rhs_evaluations"],
         max_step_s=cfg["integrator.max_step_s"] if cfg["integrator.max_step_s"] > 0 else math.inf)
     hop = _as_config_error(HopSettings, max_time_s=cfg["hop.max_time_s"],
                            settle_speed_m_s=cfg["hop.settle_speed_m_s"],

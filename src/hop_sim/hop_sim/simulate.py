@@ -12,7 +12,11 @@ event location at:
 
 Take-off is the instant contact ends for good: a contact end after which the centre of mass
 reaches its apex without touching the terrain again. Each contact end that is followed by a
-new contact before the apex is a micro-contact (paper §3.1.1). After take-off the flight
+new contact before the apex is a micro-contact (paper §3.1.1). The apex of a slow hop is
+minutes away, so the take-off is confirmed as soon as a new contact before the apex has
+become impossible: once the centre of mass is higher than the hull radius above the highest
+terrain point within that radius and still rising, no point of the hull can reach the
+terrain before the apex (the same test, decided earlier). After take-off the flight
 continues to the first touchdown; later contact starts count as bounces, and the rover is at
 rest when its centre-of-mass speed and its rim speed (|omega| times the hull radius) stay
 below ``settle_speed_m_s`` for ``settle_time_s`` while in contact.
@@ -46,6 +50,7 @@ _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
 class TerrainModel(Protocol):
     def elements(self, hull: ConvexPolyhedron) -> ContactElements: ...
     def gap(self, vertices: NDArray[np.float64]) -> float: ...
+    def top_height_near(self, x_m: float, y_m: float, radius_m: float) -> float: ...
 
 
 class SimulationError(RuntimeError):
@@ -58,8 +63,11 @@ class IntegratorSettings:
     rtol: float = 1e-8
     atol_scale: float = 1.0
     max_step_s: float = math.inf
+    max_rhs_evaluations: int = 500_000
 
     def __post_init__(self) -> None:
+        if not self.max_rhs_evaluations >= 1:
+            raise ValueError(f"integrator.max_rhs_evaluations = {self.max_rhs_evaluations!r}: must be >= 1")
         if self.method not in ("LSODA", "BDF", "Radau"):
             raise ValueError(f"integrator.method = {self.method!r}: must be LSODA, BDF or Radau (stiff solvers)")
         if not (math.isfinite(self.rtol) and 1e-14 <= self.rtol <= 1e-3):
@@ -180,10 +188,38 @@ class HopSimulation:
     def _fun(self, brake: BrakeLaw | None):
         model, gravity, wrench = self.model, self.gravity, self._wrench
 
+        budget = self.integrator.max_rhs_evaluations
+
         def fun(t, y):
             self.rhs_evaluations += 1
-            return rhs(t, y, model, gravity, brake, wrench)
+            dy = rhs(t, y, model, gravity, brake, wrench)
+            if not np.isfinite(dy).all():
+                raise SimulationError(f"non-finite state derivative at t = {t:.6g} s (diverged)")
+            if self.rhs_evaluations > budget:
+                raise SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
+                                      f"right-hand-side evaluations by t = {t:.6g} s (stalled)")
+            return dy
         return fun
+
+    def trajectory(self, y0: NDArray[np.float64], t_end: float, brake: BrakeCommand | None = None,
+                   t0: float = 0.0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Integrate from ``t0`` to ``t_end`` with no events (split at the brake's breakpoints);
+        returns the solver's steps ``(t, y)``, ``y`` of shape (13, len(t)). Raises
+        ``SimulationError`` when the integration fails."""
+        atol = _ATOL * self.integrator.atol_scale
+        cuts = [t0, *sorted(b for b in (brake.breakpoints if brake is not None else ()) if t0 < b < t_end), t_end]
+        y = np.asarray(y0, dtype=float)
+        ts, ys = [np.array([t0])], [y[:, None]]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            fun = self._fun(brake.phase(a) if brake is not None else None)
+            sol = solve_ivp(fun, (a, b), y, method=self.integrator.method, rtol=self.integrator.rtol,
+                            atol=atol, max_step=self.integrator.max_step_s)
+            if sol.status == -1:
+                raise SimulationError(f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")
+            ts.append(sol.t[1:])
+            ys.append(sol.y[:, 1:])
+            y = sol.y[:, -1]
+        return np.concatenate(ts), np.concatenate(ys, axis=1)
 
     # --- the hop ------------------------------------------------------------------------
     def run(self, y0: NDArray[np.float64], brake: BrakeCommand | None, t0: float = 0.0,
@@ -219,12 +255,18 @@ class HopSimulation:
         apex_event.terminal = True
         apex_event.direction = -1.0
 
+        def clear_event(_t, yy):
+            r = self.hull_radius_m
+            return float(yy[2] - r - self.terrain.top_height_near(yy[0], yy[1], r))
+        clear_event.terminal = True
+        clear_event.direction = 1.0
+
         while t < t_end:
             gap_event.direction = 1.0 if in_contact else -1.0
             events = [gap_event]
             watching_apex = (not in_contact) and candidate is not None and result.takeoff is None
             if watching_apex:
-                events.append(apex_event)
+                events += [apex_event, clear_event]
             segment_end = next((b for b in breakpoints if b > t + 1e-15), t_end)
             if in_contact and follow == "rest":
                 segment_end = min(segment_end, t + hop.settle_time_s)
@@ -234,7 +276,7 @@ class HopSimulation:
             try:
                 sol = solve_ivp(fun, (t, segment_end), y, method=settings.method, rtol=settings.rtol,
                                 atol=atol, events=events, max_step=settings.max_step_s)
-            except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            except (SimulationError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
                 result.error = f"integration failed at t = {t:.6g} s: {exc}"
                 break
             if sol.status == -1 or not np.all(np.isfinite(sol.y)):
@@ -246,7 +288,7 @@ class HopSimulation:
             y[6:10] /= np.linalg.norm(y[6:10])
 
             hit_gap = sol.status == 1 and len(sol.t_events[0]) > 0
-            hit_apex = sol.status == 1 and watching_apex and len(sol.t_events[1]) > 0
+            hit_apex = sol.status == 1 and watching_apex and (len(sol.t_events[1]) + len(sol.t_events[2])) > 0
             if hit_gap and in_contact:
                 in_contact = False
                 result.contact_intervals.append((contact_since, t))

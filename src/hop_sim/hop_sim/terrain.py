@@ -7,6 +7,8 @@ A terrain answers, for the rover hull placed in the terrain frame:
 - ``gap(vertices)``: a signed separation, continuous in the pose, negative exactly when the
   rover overlaps a terrain body. Its zero crossings are the integrator's contact start and
   end events.
+- ``top_height_near(x, y, radius)``: an upper bound of the terrain height within ``radius``
+  of (x, y), used to confirm a take-off early (see ``simulate.py``).
 
 The ground is the half-space ``z <= 0`` of the terrain frame (body id -1); ``FlatTerrain`` is
 the ground alone, the validation case of the paper's eq. 21.
@@ -40,4 +42,8 @@ class FlatTerrain:
         return float(vertices[:, 2].min())
 
     def surface_height(self, x_m: float, y_m: float) -> float:
+        return 0.0
+
+    def top_height_near(self, x_m: float, y_m: float, radius_m: float) -> float:
+        """Highest terrain point within ``radius_m`` of (x, y), horizontally (m)."""
         return 0.0
