@@ -47,7 +47,7 @@ Properties:
   volume by at most ``VERTICAL_TOL`` x (face area) x (depth).
 
 The ground (``ground_contact_elements``) has a fast path: when no up-facing face of P dips
-below ``z = 0`` the only top face of ``I`` is the cap on ``z = 0``, which covers the whole
+below ``z = 0`` (up to ``GROUND_SLIVER_TOL``) the only top face of ``I`` is the cap on ``z = 0``, which covers the whole
 shadow, so the elements are simply P's down-facing faces clipped at ``z <= 0``, with ``u`` the
 depth at their projected centroid; all of them are clipped and integrated in one vectorised
 pass. Otherwise (a nearly flat rover pressed deeper than its tilt lifts
@@ -88,6 +88,14 @@ COPLANAR_TOL = 1e-9
 #: A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the
 #: contact normal: its shadow along ``n`` has no area, so it bounds no column.
 VERTICAL_TOL = 1e-12
+
+#: The ground fast path also applies when the up-facing faces that dip below ``z = 0`` are
+#: within this of vertical (``n_z <= GROUND_SLIVER_TOL``): a rover resting flat lifts its side
+#: faces by only its tilt, and the wedge of ground between such a face and ``z = 0`` that the
+#: fast path counts as overlap holds at most ``u * n_z / (2 a)`` of the volume (depth ``u``,
+#: rover size ``a``), below 1e-8 relative for ``u`` up to 1 cm on a 0.2 m rover, where the
+#: general construction would cost four times as much at every resting evaluation.
+GROUND_SLIVER_TOL = 1e-6
 
 # Slack, relative to the body's size, for checks of user-given faces against their planes.
 _PLANE_TOL = 1e-9
@@ -724,7 +732,7 @@ def ground_contact_elements(rover: ConvexPolyhedron, body_id: int = 0) -> Contac
         return ContactElements.empty()
     nz = rover._normals[:, 2]
     face_low = z[rover._face_index].min(axis=1) < 0.0
-    if np.any(face_low & (nz > VERTICAL_TOL)) or z.max() <= 0.0:
+    if np.any(face_low & (nz > GROUND_SLIVER_TOL)) or z.max() <= 0.0:
         clipped = _clip(rover, _UP, 0.0)
         return (
             ContactElements.empty()

@@ -19,7 +19,9 @@ terrain point within that radius and still rising, no point of the hull can reac
 terrain before the apex (the same test, decided earlier). After take-off the flight
 continues to the first touchdown; later contact starts count as bounces, and the rover is at
 rest when its centre-of-mass speed and its rim speed (|omega| times the hull radius) stay
-below ``settle_speed_m_s`` for ``settle_time_s`` while in contact.
+below ``settle_speed_m_s`` for ``settle_time_s`` with some contact in that time: a rover at rest on
+the elastic layer keeps rocking on its corners at nanometre amplitudes, as the ramped damping
+of eq. 9 vanishes with the penetration, so contact alone need not last.
 
 Absolute tolerances: the resting penetration of the paper's cube is m g / (c_l A) ~ 1e-9 m, so
 positions carry an absolute tolerance of 1e-13 m (times ``atol_scale``), velocities 1e-11 m/s,
@@ -289,10 +291,11 @@ class HopSimulation:
 
             hit_gap = sol.status == 1 and len(sol.t_events[0]) > 0
             hit_apex = sol.status == 1 and watching_apex and (len(sol.t_events[1]) + len(sol.t_events[2])) > 0
+            if follow == "rest" and result.takeoff is not None:
+                calm_since = self._update_calm(sol, calm_since)
             if hit_gap and in_contact:
                 in_contact = False
                 result.contact_intervals.append((contact_since, t))
-                calm_since = None
                 if result.takeoff is None:
                     up = up_direction(self.gravity, y[0:3])
                     v = y[3:6]
@@ -320,12 +323,11 @@ class HopSimulation:
                 if follow == "takeoff":
                     result.ok = True
                     break
-            elif in_contact and follow == "rest" and result.takeoff is not None:
-                calm_since = self._update_calm(sol, calm_since)
-                if calm_since is not None and t - calm_since >= hop.settle_time_s:
-                    result.settled = self._touchdown(t - t_brake, y, takeoff_state)
-                    result.ok = True
-                    break
+            if (follow == "rest" and calm_since is not None and t - calm_since >= hop.settle_time_s
+                    and (in_contact or result.contact_intervals[-1][1] >= calm_since)):
+                result.settled = self._touchdown(t - t_brake, y, takeoff_state)
+                result.ok = True
+                break
         else:
             result.error = (f"hop not finished within hop.max_time_s = {hop.max_time_s:g} s "
                             f"(follow = {follow})")
@@ -337,6 +339,28 @@ class HopSimulation:
         result.t = np.concatenate(ts)
         result.y = np.concatenate(ys, axis=1)
         return result
+
+    def settle(self, y0: NDArray[np.float64], max_time_s: float) -> NDArray[np.float64]:
+        """Integrate from ``y0`` with the wheels still until the rover is at rest in contact,
+        by the hop's rest test (``hop.settle_speed_m_s`` for ``hop.settle_time_s``), and
+        return that state. Raises ``SimulationError`` if that takes longer than ``max_time_s``."""
+        settings, hop = self.integrator, self.hop
+        atol = _ATOL * settings.atol_scale
+        fun = self._fun(None)
+        self.rhs_evaluations = 0
+        t, y = 0.0, np.asarray(y0, dtype=float).copy()
+        calm_since: float | None = None
+        while t < max_time_s:
+            sol = solve_ivp(fun, (t, t + hop.settle_time_s), y, method=settings.method, rtol=settings.rtol,
+                            atol=atol, max_step=settings.max_step_s)
+            if sol.status == -1 or not np.all(np.isfinite(sol.y)):
+                raise SimulationError(f"settling failed at t = {sol.t[-1]:.6g} s: {sol.message}")
+            t, y = float(sol.t[-1]), sol.y[:, -1].copy()
+            y[6:10] /= np.linalg.norm(y[6:10])
+            calm_since = self._update_calm(sol, calm_since) if self.gap(y) < 0.0 else None
+            if calm_since is not None and t - calm_since >= hop.settle_time_s:
+                return y
+        raise SimulationError(f"the rover did not come to rest within {max_time_s:g} s")
 
     def _update_calm(self, sol, calm_since: float | None) -> float | None:
         """Earliest time since which every step of the rover has been below the rest speed."""
