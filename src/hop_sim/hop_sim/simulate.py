@@ -127,6 +127,14 @@ class HopResult:
     t: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     y: NDArray[np.float64] = field(default_factory=lambda: np.zeros((STATE_SIZE, 0)))
 
+    def decimated(self, max_points: int = 2000) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(t, y)`` thinned to at most ``max_points`` solver steps, always keeping the first
+        and last, for plots and recordings."""
+        if len(self.t) <= max_points:
+            return self.t, self.y
+        idx = np.unique(np.linspace(0, len(self.t) - 1, max_points).round().astype(int))
+        return self.t[idx], self.y[:, idx]
+
     @property
     def hop_distance_m(self) -> float | None:
         """Horizontal distance from take-off to rest (to the first touchdown if not settled)."""
