@@ -17,6 +17,8 @@ setup(
     description="Hop controller node serving /plan_hop.",
     license="Apache-2.0",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": [
+            "controller = hop_control.controller_node:main",
+        ],
     },
 )

@@ -1,0 +1,180 @@
+"""Core results <-> ROS messages: the one place hop_sim's values become hop_msgs and back."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Quaternion, Vector3
+from nav_msgs.msg import Odometry
+from visualization_msgs.msg import Marker, MarkerArray
+
+from hop_msgs.msg import (BrakeCommand as BrakeCommandMsg, ContactArray, ContactElement, RoverState,
+                          TakeoffEvent, TouchdownEvent)
+
+from .attitude import rotation_matrix
+from .flywheel import BrakeCommand
+from .simulate import Takeoff, Touchdown
+
+TERRAIN_FRAME = "terrain"
+BODY_FRAME = "base_link"
+
+
+def stamp(t_s: float) -> Time:
+    sec = math.floor(t_s)
+    return Time(sec=int(sec), nanosec=min(int(round((t_s - sec) * 1e9)), 999_999_999))
+
+
+def seconds(t: Time) -> float:
+    return t.sec + 1e-9 * t.nanosec
+
+
+def point(v) -> Point:
+    return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def vector(v) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def rover_state(t_s: float, y: np.ndarray, wheel_speeds: np.ndarray, element_count: int,
+                phase: int) -> RoverState:
+    rot = rotation_matrix(y[6:10])
+    msg = RoverState()
+    msg.header.stamp = stamp(t_s)
+    msg.header.frame_id = TERRAIN_FRAME
+    msg.child_frame_id = BODY_FRAME
+    msg.pose.position = point(y[0:3])
+    msg.pose.orientation = Quaternion(x=float(y[6]), y=float(y[7]), z=float(y[8]), w=float(y[9]))
+    msg.twist.linear = vector(y[3:6])
+    msg.twist.angular = vector(rot @ y[10:13])
+    msg.body_rates = vector(y[10:13])
+    msg.flywheel_speeds = [float(w) for w in wheel_speeds]
+    msg.in_contact = element_count > 0
+    msg.contact_element_count = int(element_count)
+    msg.phase = phase
+    return msg
+
+
+def odometry(state: RoverState) -> Odometry:
+    """nav_msgs/Odometry for standard tools: twist in the child frame (base_link), per its docs."""
+    msg = Odometry()
+    msg.header = state.header
+    msg.child_frame_id = state.child_frame_id
+    msg.pose.pose = state.pose
+    q = state.pose.orientation
+    rot = rotation_matrix([q.x, q.y, q.z, q.w])
+    v = state.twist.linear
+    msg.twist.twist.linear = vector(rot.T @ np.array([v.x, v.y, v.z]))
+    msg.twist.twist.angular = state.body_rates
+    return msg
+
+
+def contact_array(t_s: float, elements, force, moment, normal_force, friction_force) -> ContactArray:
+    msg = ContactArray()
+    msg.header.stamp = stamp(t_s)
+    msg.header.frame_id = TERRAIN_FRAME
+    for k in range(len(elements)):
+        msg.elements.append(ContactElement(
+            center=point(elements.centers[k]), normal=vector(elements.normals[k]),
+            normal_force=float(normal_force[k]), friction_force=vector(friction_force[k]),
+            penetration=float(elements.depth[k]), area=float(elements.area[k]),
+            terrain_body_id=int(elements.body_id[k])))
+    msg.total_force = vector(force)
+    msg.total_torque = vector(moment)
+    return msg
+
+
+def brake_command_msg(brake: BrakeCommand) -> BrakeCommandMsg:
+    return BrakeCommandMsg(wheel_pair=brake.pair, omega_f0=float(brake.omega_f0_rad_s),
+                           beta=float(brake.beta_rad_s2), t_c=float(brake.t_c_s))
+
+
+def brake_command(msg: BrakeCommandMsg, t_start_s: float) -> BrakeCommand:
+    """A validated core command; raises ValueError naming the field."""
+    return BrakeCommand(pair=msg.wheel_pair, omega_f0_rad_s=msg.omega_f0, beta_rad_s2=msg.beta,
+                        t_c_s=msg.t_c, t_start_s=t_start_s)
+
+
+def takeoff_event(hop_id: int, brake: BrakeCommand, takeoff: Takeoff) -> TakeoffEvent:
+    msg = TakeoffEvent()
+    msg.header.stamp = stamp(brake.t_start_s + takeoff.time_s)
+    msg.header.frame_id = TERRAIN_FRAME
+    msg.hop_id = hop_id
+    msg.position = point(takeoff.position_m)
+    msg.velocity = vector(takeoff.velocity_m_s)
+    msg.v_h = takeoff.v_h_m_s
+    msg.theta_h = takeoff.theta_h_rad
+    msg.takeoff_time = takeoff.time_s
+    msg.micro_contacts = takeoff.micro_contacts
+    msg.command = brake_command_msg(brake)
+    return msg
+
+
+def touchdown_event(hop_id: int, kind: int, brake: BrakeCommand, event: Touchdown,
+                    takeoff: Takeoff | None, bounces: int) -> TouchdownEvent:
+    msg = TouchdownEvent()
+    msg.header.stamp = stamp(brake.t_start_s + event.time_s)
+    msg.header.frame_id = TERRAIN_FRAME
+    msg.hop_id = hop_id
+    msg.kind = kind
+    msg.position = point(event.position_m)
+    start = takeoff.position_m if takeoff is not None else event.position_m
+    msg.takeoff_position = point(start)
+    msg.distance = event.distance_m
+    msg.flight_time = event.time_s - (takeoff.time_s if takeoff is not None else event.time_s)
+    msg.bounces = bounces
+    return msg
+
+
+def hull_marker(t_s: float, y: np.ndarray, hull) -> Marker:
+    """The rover as a triangle list in the terrain frame at its pose (no TF needed)."""
+    m = Marker()
+    m.header.stamp = stamp(t_s)
+    m.header.frame_id = TERRAIN_FRAME
+    m.ns, m.id, m.type, m.action = "rover", 0, Marker.TRIANGLE_LIST, Marker.ADD
+    m.pose.position = point(y[0:3])
+    m.pose.orientation = Quaternion(x=float(y[6]), y=float(y[7]), z=float(y[8]), w=float(y[9]))
+    m.scale = Vector3(x=1.0, y=1.0, z=1.0)
+    m.color.r, m.color.g, m.color.b, m.color.a = 0.9, 0.6, 0.1, 1.0
+    vertices = hull.vertices
+    for face in hull.faces:
+        for i in range(1, len(face) - 1):
+            for j in (face[0], face[i], face[i + 1]):
+                m.points.append(point(vertices[j]))
+    return m
+
+
+def terrain_markers(terrain, size_m: float = 2.0) -> MarkerArray:
+    """The ground as a thin box and the rocks as sphere lists binned by size (a few hundred
+    kB for 17,778 rocks, where full meshes would be tens of MB)."""
+    out = MarkerArray()
+    ground = Marker()
+    ground.header.frame_id = TERRAIN_FRAME
+    ground.ns, ground.id, ground.type, ground.action = "ground", 0, Marker.CUBE, Marker.ADD
+    ground.pose.position = Point(x=0.0, y=0.0, z=-0.005)
+    ground.pose.orientation.w = 1.0
+    ground.scale = Vector3(x=size_m, y=size_m, z=0.01)
+    ground.color.r, ground.color.g, ground.color.b, ground.color.a = 0.45, 0.42, 0.4, 1.0
+    out.markers.append(ground)
+    centers = getattr(terrain, "centers_m", None)
+    sizes = getattr(terrain, "diameters_m", None)
+    if centers is None or sizes is None or len(sizes) == 0:
+        return out
+    edges = np.quantile(sizes, np.linspace(0.0, 1.0, 9))
+    bins = np.clip(np.searchsorted(edges, sizes, side="right") - 1, 0, 7)
+    for b in range(8):
+        members = np.flatnonzero(bins == b)
+        if len(members) == 0:
+            continue
+        m = Marker()
+        m.header.frame_id = TERRAIN_FRAME
+        m.ns, m.id, m.type, m.action = "rocks", b, Marker.SPHERE_LIST, Marker.ADD
+        m.pose.orientation.w = 1.0
+        d = float(sizes[members].mean())
+        m.scale = Vector3(x=d, y=d, z=d)
+        m.color.r, m.color.g, m.color.b, m.color.a = 0.55, 0.5, 0.45, 1.0
+        m.points = [point(c) for c in centers[members]]
+        out.markers.append(m)
+    return out

@@ -1,0 +1,283 @@
+"""The simulator node: the hop core behind ROS topics, a service and an action (SPEC §7).
+
+Parameters: ``config_file`` (a ROS 2 parameter file in the project's format; empty: the paper's
+defaults) and every configuration key of ``config.DEFAULTS`` by its dotted name
+(``contact.friction_mu``), so ``--ros-args -p contact.friction_mu:=0.75`` or a
+``--params-file`` overrides the file; plus
+
+- ``state_rate_hz`` (20): rover state samples per simulated second while in contact;
+- ``flight_state_rate_hz`` (1): the same in flight;
+- ``real_time_factor`` (0): simulated seconds per wall second; 0 publishes as fast as the
+  simulation computes, never sleeping to pace itself.
+
+Publishes (stamps are simulation time; ``/clock`` carries it): ``/clock``, ``/rover/state``
+(hop_msgs/RoverState), ``/rover/odom`` (nav_msgs/Odometry), ``/rover/contacts``
+(hop_msgs/ContactArray, while in contact and once when contact ends), ``/rover/marker``,
+``/hop/takeoff``, ``/hop/touchdown`` (first touchdown and settled) and ``/terrain/markers``;
+events and the terrain are reliable + transient_local, so late subscribers get them.
+
+Serves ``/simulator/place_rover`` (hop_msgs/PlaceRover) and the action
+``/simulator/execute_hop`` (hop_msgs/ExecuteHop): the hop is integrated to rest by the same
+``HopSimulation.run`` every front end uses, then published sample by sample with the
+action's feedback. One hop at a time: a goal that arrives during a hop is rejected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import Marker, MarkerArray
+
+from hop_msgs.action import ExecuteHop
+from hop_msgs.msg import ContactArray, RoverState, TakeoffEvent, TouchdownEvent
+from hop_msgs.srv import PlaceRover
+
+from . import config, ros_convert, scenario
+from .rosenv import default_to_localhost
+from .simulate import HopResult
+
+EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+# The state stream is reliable so a recorder keeps every sample; transient_local with a short
+# history so a node that starts later still learns where the rover is.
+STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+
+NODE_PARAMETERS = {"state_rate_hz": 20.0, "flight_state_rate_hz": 1.0, "real_time_factor": 0.0}
+
+
+def sample_times(result: HopResult, t_brake: float, contact_rate_hz: float,
+                 flight_rate_hz: float) -> np.ndarray:
+    """Publication times of a hop: a coarse grid over the run, a fine one in each contact
+    interval, and the instants of its events."""
+    t0, t1 = float(result.t[0]), float(result.t[-1])
+    parts = [np.arange(t0, t1, 1.0 / flight_rate_hz), [t1]]
+    for a, b in result.contact_intervals:
+        parts += [np.arange(a, b, 1.0 / contact_rate_hz), [b]]
+    for event in (result.takeoff, result.touchdown, result.settled):
+        if event is not None:
+            parts.append([t_brake + event.time_s])
+    return np.unique(np.clip(np.concatenate(parts), t0, t1))
+
+
+def interpolate(result: HopResult, times: np.ndarray) -> np.ndarray:
+    """States at ``times`` by linear interpolation between solver steps (unit quaternions)."""
+    y = np.vstack([np.interp(times, result.t, row) for row in result.y])
+    y[6:10] /= np.linalg.norm(y[6:10], axis=0)
+    return y
+
+
+class SimulatorNode(Node):
+    def __init__(self) -> None:
+        super().__init__("simulator")
+        dynamic = ParameterDescriptor(dynamic_typing=True)
+        config_file = self.declare_parameter("config_file", "").value
+        file_layer = config.parameters_from_file(config_file) if config_file else {}
+        base = config.merge(file_layer)
+        values = {key: self.declare_parameter(key, base[key], dynamic).value for key in config.DEFAULTS}
+        # Array parameters come back as array.array or tuples; the config layer takes lists.
+        self.cfg = config.merge({k: v.tolist() if hasattr(v, "tolist") else list(v) if isinstance(v, tuple) else v
+                                 for k, v in values.items()})
+        node_params = {key: float(self.declare_parameter(key, default, dynamic).value)
+                       for key, default in NODE_PARAMETERS.items()}
+        for key in ("state_rate_hz", "flight_state_rate_hz"):
+            if not node_params[key] > 0:
+                raise config.ConfigError(f"{key} = {node_params[key]!r}: must be > 0")
+        if not node_params["real_time_factor"] >= 0:
+            raise config.ConfigError(f"real_time_factor = {node_params['real_time_factor']!r}: must be >= 0")
+        self.rates = node_params
+        self.scenario = scenario.build(self.cfg)
+        self.simulation = self.scenario.simulation
+        self.t = 0.0
+        self.y = self.scenario.start_state()
+        self.wheels = np.zeros(6)
+        self.hop_id = 0
+        self._busy = threading.Lock()
+
+        self.pub_clock = self.create_publisher(Clock, "/clock", 100)
+        self.pub_state = self.create_publisher(RoverState, "/rover/state", STATE_QOS)
+        self.pub_odom = self.create_publisher(Odometry, "/rover/odom", 50)
+        self.pub_contacts = self.create_publisher(ContactArray, "/rover/contacts", 50)
+        self.pub_marker = self.create_publisher(Marker, "/rover/marker", STATE_QOS)
+        self.pub_takeoff = self.create_publisher(TakeoffEvent, "/hop/takeoff", EVENT_QOS)
+        self.pub_touchdown = self.create_publisher(TouchdownEvent, "/hop/touchdown", EVENT_QOS)
+        self.pub_terrain = self.create_publisher(MarkerArray, "/terrain/markers", EVENT_QOS)
+
+        hop_group = MutuallyExclusiveCallbackGroup()
+        self.create_service(PlaceRover, "/simulator/place_rover", self._place, callback_group=hop_group)
+        self._action = ActionServer(
+            self, ExecuteHop, "/simulator/execute_hop", execute_callback=self._execute,
+            goal_callback=self._accept_goal, cancel_callback=lambda _goal: CancelResponse.REJECT,
+            callback_group=ReentrantCallbackGroup())
+
+        self.pub_terrain.publish(ros_convert.terrain_markers(self.scenario.simulation.terrain))
+        self._publish_state(self.t, self.y, RoverState.PHASE_RESTING)
+        self.get_logger().info(
+            f"simulator ready: terrain {self.cfg['terrain.preset']}, mu {self.cfg['contact.friction_mu']}, "
+            f"rover at ({self.y[0]:.3f}, {self.y[1]:.3f}, {self.y[2]:.4f}) m")
+
+    # --- publishing ----------------------------------------------------------------------
+    def _publish_state(self, t: float, y: np.ndarray, phase: int, element_count: int | None = None) -> RoverState:
+        if element_count is None:
+            element_count = len(self.simulation.contact_state(y)[0])
+        self.pub_clock.publish(Clock(clock=ros_convert.stamp(t)))
+        state = ros_convert.rover_state(t, y, self.wheels, element_count, phase)
+        self.pub_state.publish(state)
+        self.pub_odom.publish(ros_convert.odometry(state))
+        self.pub_marker.publish(ros_convert.hull_marker(t, y, self.simulation.hull))
+        return state
+
+    def _stream(self, result: HopResult, brake, goal_handle) -> None:
+        """Publish the computed hop in simulation-time order, with its events and feedback."""
+        times = sample_times(result, brake.t_start_s, self.rates["state_rate_hz"],
+                             self.rates["flight_state_rate_hz"])
+        states = interpolate(result, times)
+        events = []
+        if result.takeoff is not None:
+            events.append((brake.t_start_s + result.takeoff.time_s, lambda: self.pub_takeoff.publish(
+                ros_convert.takeoff_event(self.hop_id, brake, result.takeoff))))
+        if result.touchdown is not None:
+            events.append((brake.t_start_s + result.touchdown.time_s, lambda: self.pub_touchdown.publish(
+                ros_convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_TOUCHDOWN, brake,
+                                            result.touchdown, result.takeoff, 1))))
+        if result.settled is not None:
+            events.append((brake.t_start_s + result.settled.time_s, lambda: self.pub_touchdown.publish(
+                ros_convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_SETTLED, brake,
+                                            result.settled, result.takeoff, result.bounces))))
+        takeoff_t = brake.t_start_s + result.takeoff.time_s if result.takeoff is not None else np.inf
+        rtf = self.rates["real_time_factor"]
+        wall0, t0 = time.monotonic(), float(times[0])
+        was_in_contact = True
+        for t, y in zip(times, states.T):
+            if rtf > 0:
+                delay = wall0 + (t - t0) / rtf - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            self.wheels = brake.relative_speeds(t)
+            elements, force, moment, fn, ft = self.simulation.contact_state(y)
+            in_contact = len(elements) > 0
+            if t < takeoff_t:
+                phase = RoverState.PHASE_BRAKING if t < brake.t_end_s else (
+                    RoverState.PHASE_CONTACT if in_contact else RoverState.PHASE_FLIGHT)
+            else:
+                phase = RoverState.PHASE_CONTACT if in_contact else RoverState.PHASE_FLIGHT
+            if result.settled is not None and t >= brake.t_start_s + result.settled.time_s:
+                phase = RoverState.PHASE_SETTLED
+            self._publish_state(t, y, phase, len(elements))
+            if in_contact or was_in_contact:
+                self.pub_contacts.publish(ros_convert.contact_array(t, elements, force, moment, fn, ft))
+            was_in_contact = in_contact
+            while events and events[0][0] <= t:
+                events.pop(0)[1]()
+            feedback = ExecuteHop.Feedback(phase=phase, sim_time=float(t), position=ros_convert.point(y[0:3]),
+                                           speed=float(np.linalg.norm(y[3:6])),
+                                           contact_element_count=len(elements))
+            goal_handle.publish_feedback(feedback)
+
+    # --- services and actions --------------------------------------------------------------
+    def _accept_goal(self, _goal) -> GoalResponse:
+        return GoalResponse.REJECT if self._busy.locked() else GoalResponse.ACCEPT
+
+    def _execute(self, goal_handle):
+        goal = goal_handle.request
+        response = ExecuteHop.Result()
+        if not self._busy.acquire(blocking=False):
+            goal_handle.abort()
+            response.message = "a hop is already running"
+            return response
+        try:
+            try:
+                brake = ros_convert.brake_command(goal.command, t_start_s=self.t)
+            except ValueError as exc:
+                goal_handle.abort()
+                response.message = str(exc).splitlines()[0]
+                return response
+            max_time = goal.max_sim_time if goal.max_sim_time > 0 else self.cfg["hop.max_time_s"]
+            self.simulation.hop = dataclasses.replace(self.simulation.hop, max_time_s=max_time)
+            self.hop_id += 1
+            result = self.simulation.run(self.y, brake, t0=self.t, follow="rest")
+            self._stream(result, brake, goal_handle)
+            self.t, self.y = result.final_time_s, result.final_state
+            if result.takeoff is not None:
+                response.takeoff = ros_convert.takeoff_event(self.hop_id, brake, result.takeoff)
+            if result.touchdown is not None:
+                response.touchdown = ros_convert.touchdown_event(
+                    self.hop_id, TouchdownEvent.KIND_TOUCHDOWN, brake, result.touchdown, result.takeoff, 1)
+            if result.settled is not None:
+                response.settled = ros_convert.touchdown_event(
+                    self.hop_id, TouchdownEvent.KIND_SETTLED, brake, result.settled, result.takeoff,
+                    result.bounces)
+            response.success = result.ok
+            response.message = "" if result.ok else result.error
+            if result.ok:
+                goal_handle.succeed()
+            else:
+                goal_handle.abort()
+            return response
+        finally:
+            self._busy.release()
+
+    def _place(self, request: PlaceRover.Request, response: PlaceRover.Response) -> PlaceRover.Response:
+        if not self._busy.acquire(blocking=False):
+            response.success, response.message = False, "a hop is running"
+            return response
+        try:
+            if request.reset:
+                y = self.scenario.start_state()
+            else:
+                x, y_m, yaw = request.position.x, request.position.y, request.yaw
+                if not all(np.isfinite([x, y_m, yaw])):
+                    response.success, response.message = False, "position and yaw must be finite"
+                    return response
+                try:
+                    y = self.scenario.resting_state(x, y_m, yaw)
+                except ValueError as exc:
+                    response.success, response.message = False, str(exc).splitlines()[0]
+                    return response
+                if not request.settle:
+                    y[2] = request.position.z
+            self.y = y
+            self.wheels = np.zeros(6)
+            response.state = self._publish_state(self.t, self.y, RoverState.PHASE_RESTING)
+            response.success = True
+            return response
+        finally:
+            self._busy.release()
+
+
+def main(args: list[str] | None = None) -> int:
+    default_to_localhost()
+    rclpy.init(args=args)
+    try:
+        node = SimulatorNode()
+    except (config.ConfigError, ValueError) as exc:
+        print(f"simulator: {str(exc).splitlines()[0]}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

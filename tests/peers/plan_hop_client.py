@@ -1,0 +1,80 @@
+"""A separate ROS 2 process for the node tests; prints one JSON line per step.
+
+    plan_hop_client.py plan D [execute] ... | method NAME | takeoffs
+
+`plan D [execute]`: call /plan_hop with target D (m); `method NAME`: call with target 1 m and
+that method; `takeoffs`: subscribe to /hop/takeoff (transient_local) and report what arrives
+within 5 s.
+"""
+
+import json
+import math
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from hop_msgs.msg import TakeoffEvent
+from hop_msgs.srv import PlanHop
+
+EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _nan_safe(value: float):
+    return value if math.isfinite(value) else str(value)
+
+
+def call(node: Node, client, request: PlanHop.Request) -> dict:
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=200.0)
+    r = future.result()
+    if r is None:
+        raise SystemExit("no /plan_hop response within 200 s")
+    return {"success": r.success, "reason": r.reason, "beta": r.beta, "k": r.k,
+            "predicted_v_h": r.predicted_v_h, "predicted_theta_h": r.predicted_theta_h,
+            "predicted_flight_time": r.predicted_flight_time, "trial_hop_performed": r.trial_hop_performed,
+            "achieved_distance": _nan_safe(r.achieved_distance), "planned_heading": r.planned_heading}
+
+
+def main(argv: list[str]) -> None:
+    rclpy.init()
+    node = Node("plan_hop_client")
+    client = node.create_client(PlanHop, "/plan_hop")
+    try:
+        i = 0
+        while i < len(argv):
+            word = argv[i]
+            if word == "takeoffs":
+                got: list[TakeoffEvent] = []
+                node.create_subscription(TakeoffEvent, "/hop/takeoff", got.append, EVENT_QOS)
+                end = time.monotonic() + 5.0
+                while time.monotonic() < end:
+                    rclpy.spin_once(node, timeout_sec=0.1)
+                print(json.dumps({"count": len(got), "v_h": [m.v_h for m in got],
+                                  "hop_ids": [m.hop_id for m in got]}), flush=True)
+                i += 1
+                continue
+            if not client.wait_for_service(timeout_sec=20.0):
+                raise SystemExit("/plan_hop not available within 20 s")
+            if word == "plan":
+                request = PlanHop.Request(target_distance=float(argv[i + 1]))
+                i += 2
+                if i < len(argv) and argv[i] == "execute":
+                    request.execute = True
+                    i += 1
+            elif word == "method":
+                request = PlanHop.Request(target_distance=1.0, method=argv[i + 1])
+                i += 2
+            else:
+                raise SystemExit(f"unknown step {word!r}")
+            print(json.dumps(call(node, client, request)), flush=True)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

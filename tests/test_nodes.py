@@ -1,0 +1,82 @@
+"""Simulator and controller as separate processes over DDS: /plan_hop end to end, bad requests,
+late subscribers. No mocked ROS: the colcon-installed executables, real rclpy, Fast DDS on
+loopback, each test in its own ROS domain."""
+
+import json
+import math
+import pathlib
+import time
+
+import pytest
+
+from conftest import INSTALL
+
+SIMULATOR = str(INSTALL / "hop_sim" / "lib" / "hop_sim" / "simulator")
+CONTROLLER = str(INSTALL / "hop_control" / "lib" / "hop_control" / "controller")
+CLIENT = pathlib.Path(__file__).parent / "peers" / "plan_hop_client.py"
+
+pytestmark = pytest.mark.ros
+
+
+def _wait_ready(proc, word: str, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if word in line:
+            return
+        if not line and proc.poll() is not None:
+            raise AssertionError(f"process exited with {proc.returncode} before '{word}'")
+    raise AssertionError(f"no '{word}' within {timeout_s} s")
+
+
+@pytest.fixture
+def stack(ros_env, processes):
+    sim = processes.start([SIMULATOR], ros_env)
+    _wait_ready(sim, "simulator ready")
+    ctl = processes.start([CONTROLLER], ros_env)
+    _wait_ready(ctl, "controller ready")
+    return ros_env
+
+
+def _client(env, processes, *args: str, timeout_s: float = 240.0) -> list[dict]:
+    proc = processes.start(["python", str(CLIENT), *args], env)
+    out, err = proc.communicate(timeout=timeout_s)
+    assert proc.returncode == 0, err
+    return [json.loads(line) for line in out.strip().splitlines()]
+
+
+def test_plan_hop_calibrates_with_a_trial_hop_and_lands_near_the_target(stack, processes):
+    # Flat ground, uniform gravity: the real hop's first touchdown lands within 5% of the
+    # target (measured: 1.917 m for 2 m; the residual is eq. 31 ignoring that the centre of
+    # mass lands lower than it took off, and v_h not being exactly linear in beta).
+    first, second = _client(stack, processes, "plan", "2.0", "execute", "plan", "1.0")
+    assert first["success"], first["reason"]
+    assert first["trial_hop_performed"]
+    assert first["k"] == pytest.approx(0.0324 / 104.72, rel=0.05)
+    assert math.degrees(first["predicted_theta_h"]) == pytest.approx(math.degrees(math.atan2(1, 0.45)), abs=0.2)
+    assert first["beta"] == pytest.approx(first["predicted_v_h"] / first["k"], rel=1e-12)
+    assert first["achieved_distance"] == pytest.approx(2.0, rel=0.05)
+    # The rover now rests ~2 m away, outside the 1 m calibration radius: a new trial hop.
+    assert second["success"] and second["trial_hop_performed"]
+    assert second["achieved_distance"] == "nan"  # not executed
+
+
+def test_bad_requests_answer_false_with_a_reason_and_the_node_keeps_serving(stack, processes):
+    replies = _client(stack, processes, "plan", "-1", "plan", "nan", "plan", "inf", "plan", "1e9",
+                      "method", "bogus", "plan", "0.5")
+    bad, good = replies[:-1], replies[-1]
+    assert [r["success"] for r in bad] == [False] * 5
+    assert "must be a finite number > 0" in bad[0]["reason"]
+    assert "must be a finite number > 0" in bad[1]["reason"]
+    assert "must be a finite number > 0" in bad[2]["reason"]
+    assert "exceeds beta_max" in bad[3]["reason"]
+    assert "available methods" in bad[4]["reason"]
+    assert good["success"], good["reason"]
+
+
+def test_a_subscriber_that_starts_after_a_takeoff_still_receives_it(stack, processes):
+    (reply,) = _client(stack, processes, "plan", "0.5", "execute")
+    assert reply["success"], reply["reason"]
+    (late,) = _client(stack, processes, "takeoffs")
+    assert late["count"] >= 2  # the trial hop's and the real hop's, published before it joined
+    assert late["v_h"][-1] > 0.0 and late["hop_ids"] == sorted(late["hop_ids"])
