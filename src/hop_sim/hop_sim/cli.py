@@ -1,7 +1,7 @@
 """The `hop` command-line tool.
 
-Subcommands: `hop version`, `hop doctor`, `hop takeoff`. Bad input exits with code 2 and one
-line on stderr; a failed simulation exits with code 1.
+Subcommands: `hop version`, `hop doctor`, `hop takeoff`, `hop record`, `hop replay`. Bad input
+exits with code 2 and one line on stderr; a failed simulation exits with code 1.
 """
 
 import argparse
@@ -111,6 +111,83 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
     return 0 if result.ok else 1
 
 
+def _cmd_record(args: argparse.Namespace) -> int:
+    from hop_sim.recording import RecordingError, record
+
+    try:
+        return record(args.out, args.topics)
+    except RecordingError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from hop_sim.replay import ReplayError, run
+
+    try:
+        return run(args.file, rate=args.rate, loop=args.loop, topics=args.topics,
+                   wait_s=args.wait, summary_only=args.summary, as_json=args.json)
+    except ReplayError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _cmd_terrain(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from hop_sim import config, scenario, terrain
+
+    if args.export is not None and args.export.suffix.lower().lstrip(".") not in terrain.MESH_FORMATS:
+        raise UsageError(f"--export {args.export}: unsupported mesh format (use .stl, .obj or .glb)")
+    overrides = [f"terrain.preset={args.preset}", *args.set]
+    if args.seed is not None:
+        overrides.append(f"terrain.seed={args.seed}")
+    try:
+        cfg = config.load(None, overrides)
+        start = time.perf_counter()
+        built = scenario.terrain_from_config(cfg)
+        build_s = time.perf_counter() - start
+    except config.ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    summary: dict = {"preset": cfg["terrain.preset"], "seed": cfg["terrain.seed"],
+                     "rock_count": built.rock_count, "build_time_s": build_s}
+    if built.rock_count:
+        d = built.diameters_m
+        summary.update(size_m=built.spec.size_m, d_min_m=float(d.min()), d_median_m=float(np.median(d)),
+                       d_max_m=float(d.max()), max_top_m=float(built.tops_m.max()),
+                       shapes={name: int(np.count_nonzero(built.kinds == i)) for i, name in enumerate(terrain.SHAPES)})
+    if args.export is not None:
+        try:
+            mesh = terrain.export_terrain_mesh(built, args.export)
+        except OSError as exc:
+            raise UsageError(f"--export {args.export}: cannot write ({exc.strerror})") from None
+        summary["export"] = {"path": str(args.export), "triangles": len(mesh.faces)}
+    if args.json:
+        print(json.dumps(summary))
+        return 0
+    if built.rock_count:
+        print(f"{summary['preset']} (seed {summary['seed']}): {built.rock_count} rocks on "
+              f"{summary['size_m']:g} m x {summary['size_m']:g} m, built in {build_s:.2f} s")
+        print(f"  d (circumscribed diameter): min {100 * summary['d_min_m']:.3f} cm, median "
+              f"{100 * summary['d_median_m']:.3f} cm, max {100 * summary['d_max_m']:.3f} cm; "
+              f"highest top {100 * summary['max_top_m']:.2f} cm")
+        print("  shapes: " + ", ".join(f"{name} {count}" for name, count in summary["shapes"].items()))
+    else:
+        print(f"{summary['preset']}: the ground plane alone, no rocks")
+    if args.export is not None:
+        print(f"  mesh: {args.export} ({summary['export']['triangles']} triangles)")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from hop_sim import demo
+
+    if not (math.isfinite(args.target) and args.target > 0):
+        raise UsageError(f"--target {args.target!r}: must be a finite distance > 0 (m)")
+    sim_args = ["--ros-args"] + [a for kv in args.set for a in ("-p", kv.replace("=", ":=", 1))] if args.set else []
+    return demo.run(args.out, args.target, args.heading, args.json, sim_args, replay_s=3.0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hop", description="Hopping-rover simulation stack.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -132,6 +209,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", type=pathlib.Path, metavar="FILE.png", help="draw the take-off")
     p.set_defaults(func=_cmd_takeoff)
+
+    p = sub.add_parser("terrain", help="build a terrain preset, print its rocks, optionally export a mesh")
+    p.add_argument("--preset", required=True, metavar="NAME",
+                   help="flat, rocks_1_2cm, rocks_3_4cm, rocks_5_6cm, rocks_7_8cm, rocks_9_10cm or rocks_11_12cm")
+    p.add_argument("--seed", type=int, help="rock field seed (default: terrain.seed, 0)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a terrain key, e.g. --set terrain.alpha=2 (repeatable)")
+    p.add_argument("--export", type=pathlib.Path, metavar="FILE.{stl,obj,glb}", help="write the terrain mesh")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_terrain)
+
+    from hop_sim.recording import add_arguments as add_record_arguments
+    from hop_sim.replay import DEFAULT_WAIT_S
+
+    p = sub.add_parser("record", help="record the stack's topics to MCAP until Ctrl-C")
+    add_record_arguments(p)
+    p.set_defaults(func=_cmd_record)
+
+    p = sub.add_parser("replay", help="publish a recording's messages again, or summarise it")
+    p.add_argument("file", metavar="FILE.mcap", help="a recording made by hop record")
+    p.add_argument("--rate", type=float, default=1.0,
+                   help="speed factor: 2 plays twice as fast (default 1)")
+    p.add_argument("--loop", action="store_true", help="start over at the end until Ctrl-C")
+    p.add_argument("--topics", nargs="+", metavar="TOPIC", help="replay only these topics")
+    p.add_argument("--wait", type=float, default=DEFAULT_WAIT_S, metavar="SECONDS",
+                   help="before the first message, wait up to this long until every topic "
+                        f"has a subscriber (default {DEFAULT_WAIT_S:g})")
+    p.add_argument("--summary", action="store_true",
+                   help="print topics, counts, duration, take-offs and landings; no ROS")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_cmd_replay)
+    p = sub.add_parser("demo", help="simulator + controller + recorder: plan and execute a hop, replay it")
+    p.add_argument("--target", type=float, default=2.0, help="hop distance to plan for (m, default 2)")
+    p.add_argument("--heading", type=float, default=0.0, help="hop direction about +z from +x (rad)")
+    p.add_argument("--out", type=pathlib.Path, default=pathlib.Path("out") / "demo",
+                   help="folder for the recording and the node logs (default out/demo)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="simulator parameter, e.g. --set terrain.preset=rocks_5_6cm (repeatable)")
+    p.add_argument("--json", action="store_true", help="print one JSON summary")
+    p.set_defaults(func=_cmd_demo)
     return parser
 
 
