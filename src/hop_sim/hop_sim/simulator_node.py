@@ -10,7 +10,8 @@ defaults) and every configuration key of ``config.DEFAULTS`` by its dotted name
 - ``real_time_factor`` (0): simulated seconds per wall second; 0 publishes as fast as the
   simulation computes, never sleeping to pace itself.
 
-Publishes (stamps are simulation time; ``/clock`` carries it): ``/clock``, ``/rover/state``
+Publishes (stamps are simulation time; ``/clock`` carries it, repeated twice a second while
+idle): ``/clock``, ``/rover/state``
 (hop_msgs/RoverState), ``/rover/odom`` (nav_msgs/Odometry), ``/rover/contacts``
 (hop_msgs/ContactArray, while in contact and once when contact ends), ``/rover/marker``,
 ``/hop/takeoff``, ``/hop/touchdown`` (first touchdown and settled) and ``/terrain/markers``;
@@ -123,6 +124,9 @@ class SimulatorNode(Node):
             goal_callback=self._accept_goal, cancel_callback=lambda _goal: CancelResponse.REJECT,
             callback_group=ReentrantCallbackGroup())
 
+        # While idle, simulation time stands still; /clock repeats it so nodes and recorders
+        # that start later learn the current time.
+        self.create_timer(0.5, self._idle_clock, callback_group=hop_group)
         self.pub_terrain.publish(ros_convert.terrain_markers(self.scenario.simulation.terrain))
         self._publish_state(self.t, self.y, RoverState.PHASE_RESTING)
         self.get_logger().info(
@@ -186,6 +190,10 @@ class SimulatorNode(Node):
                                            speed=float(np.linalg.norm(y[3:6])),
                                            contact_element_count=len(elements))
             goal_handle.publish_feedback(feedback)
+
+    def _idle_clock(self) -> None:
+        if not self._busy.locked():
+            self.pub_clock.publish(Clock(clock=ros_convert.stamp(self.t)))
 
     # --- services and actions --------------------------------------------------------------
     def _accept_goal(self, _goal) -> GoalResponse:
