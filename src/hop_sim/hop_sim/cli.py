@@ -179,6 +179,57 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    import signal
+
+    from hop_sim import analysis, study, studyio
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+    if args.workers is not None and args.scheduler is not None:
+        raise UsageError("--workers: the scheduler's cluster has its own workers; give --workers or --scheduler")
+    try:
+        spec = study.load_study(args.file)
+        out = study.prepare_output(args.out if args.out is not None else spec.output)
+    except study.StudyError as exc:
+        raise UsageError(str(exc)) from None
+
+    def stop(signum, frame):
+        raise KeyboardInterrupt
+
+    # SIGTERM ends the study like Ctrl-C: the cluster is shut down, finished rows are kept.
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        outcome = study.run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.json)
+    except study.StudyError as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        with studyio.ResultStore(out / "results.sqlite") as store:
+            done = len(store.finished_ids() & {run.id for run in spec.runs})
+        print(f"hop: study {spec.name} interrupted: {done} of {len(spec.runs)} runs are in "
+              f"{out / 'results.sqlite'}; the same command finishes the rest", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    rows = analysis.load_rows(out, [run.id for run in spec.runs])
+    csv_path = studyio.export_csv(rows, out / "results.csv", spec.varied_keys)
+    summary = analysis.analyze(spec, rows, out, outcome)
+    if args.json:
+        print(json.dumps({"study": spec.name, "out": str(out), "runs": outcome.total, "skipped": outcome.skipped,
+                          "finished": outcome.finished, "failed": outcome.failed, "lost": outcome.lost,
+                          "wall_time_s": outcome.wall_time_s, "takeoffs_per_s": outcome.takeoffs_per_s,
+                          "results": str(out / "results.sqlite"), "csv": str(csv_path),
+                          "report": summary["report"], "figures": summary["figures"],
+                          "parts": summary["parts"]}, default=analysis.json_default))
+    else:
+        print(f"study {spec.name}: {outcome.total} runs, {outcome.skipped} already finished, {outcome.finished} run now "
+              f"({outcome.failed} failed, {outcome.lost} lost) in {outcome.wall_time_s:.1f} s "
+              f"({outcome.takeoffs_per_s:.2f} take-offs/s)")
+        print(f"results: {out / 'results.sqlite'}, {csv_path}")
+        print(f"report: {summary['report']} ({len(summary['figures'])} figures in {out / 'figures'})")
+    return 1 if outcome.lost else 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     from hop_sim import demo
 
@@ -240,6 +291,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print topics, counts, duration, take-offs and landings; no ROS")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_replay)
+    p = sub.add_parser("study", help="run a study file (many take-offs, in parallel), then its figures and report")
+    p.add_argument("file", type=pathlib.Path, metavar="FILE.yaml", help="a study definition, e.g. config/studies/paper.yaml")
+    p.add_argument("--out", type=pathlib.Path, metavar="DIR",
+                   help="folder for results.sqlite, results.csv, figures/ and report.md (default: the file's output)")
+    p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler (e.g. tcp://127.0.0.1:8786) "
+                                                          "instead of a local cluster")
+    p.add_argument("--json", action="store_true", help="no progress bar; print one JSON summary")
+    p.set_defaults(func=_cmd_study)
+
     p = sub.add_parser("demo", help="simulator + controller + recorder: plan and execute a hop, replay it")
     p.add_argument("--target", type=float, default=2.0, help="hop distance to plan for (m, default 2)")
     p.add_argument("--heading", type=float, default=0.0, help="hop direction about +z from +x (rad)")

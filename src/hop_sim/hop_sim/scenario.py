@@ -21,7 +21,7 @@ from .flywheel import BrakeCommand, FlywheelSet
 from .gravity import GravityModel, PointMassGravity, UniformGravity
 from .rover import RoverModel
 from .simulate import HopResult, HopSettings, HopSimulation, IntegratorSettings
-from .terrain import FlatTerrain
+from .terrain import FlatTerrain, RockTerrain, make_terrain
 
 
 def _as_config_error(build, *args, **kwargs):
@@ -85,11 +85,12 @@ def brake_from_config(cfg: dict[str, Any], t_start_s: float = 0.0) -> BrakeComma
                         t_start_s=t_start_s)
 
 
-def terrain_from_config(cfg: dict[str, Any]):
-    preset = cfg["terrain.preset"]
-    if preset == "flat":
-        return FlatTerrain()
-    raise ConfigError(f"terrain.preset = {preset!r}: unknown preset (available: flat)")
+def terrain_from_config(cfg: dict[str, Any]) -> FlatTerrain | RockTerrain:
+    shapes = tuple(name.strip() for name in cfg["terrain.shapes"].split(","))
+    return _as_config_error(make_terrain, cfg["terrain.preset"], cfg["terrain.seed"],
+                            size_m=cfg["terrain.size_m"], alpha=cfg["terrain.alpha"],
+                            embed_fraction=cfg["terrain.embed_fraction"], d_min_m=cfg["terrain.d_min_m"],
+                            d_max_m=cfg["terrain.d_max_m"], shapes=shapes)
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,15 @@ event location at:
 - the brake's breakpoints (start, release, lock-up), where the wheel acceleration jumps, are
   segment ends rather than events; each segment integrates one smooth piece of the law.
 
+Free flight is not integrated where it has a closed form (``flight.py``: uniform gravity,
+isotropic inertia, wheels not accelerating): the flight's state is evaluated exactly, its
+touchdown, apex and clearance are located on that solution, and the time series holds
+samples of it. Elsewhere (point-mass gravity, an anisotropic rover, a brake acting in
+flight) and with ``IntegratorSettings.analytic_flight`` off, the flight is integrated like
+the rest of the hop. Both paths stop at the same events and agree to the integrator's error;
+a whole hop's bounces amplify that error, so their rest positions differ
+(``tests/test_flight.py``).
+
 Take-off is the instant contact ends for good: a contact end after which the centre of mass
 reaches its apex without touching the terrain again. Each contact end that is followed by a
 new contact before the apex is a micro-contact (paper §3.1.1). The apex of a slow hop is
@@ -41,6 +50,7 @@ from scipy.integrate import solve_ivp
 from .attitude import rotation_matrix
 from .contact import ContactParams, contact_wrench
 from .dynamics import STATE_SIZE, BrakeLaw, rhs
+from .flight import FlightStartsInContact, FreeFlight, apex_time, clearance_time, first_contact, sample_times
 from .flywheel import BrakeCommand
 from .geometry import ContactElements, ConvexPolyhedron
 from .gravity import GravityModel
@@ -61,13 +71,19 @@ class SimulationError(RuntimeError):
 
 @dataclass(frozen=True)
 class IntegratorSettings:
+    """How the hop is integrated. ``analytic_flight``: evaluate free flight in closed form
+    where ``flight.FreeFlight`` applies (False integrates it too, to compare the two)."""
+
     method: str = "LSODA"
     rtol: float = 1e-8
     atol_scale: float = 1.0
     max_step_s: float = math.inf
     max_rhs_evaluations: int = 500_000
+    analytic_flight: bool = True
 
     def __post_init__(self) -> None:
+        if not isinstance(self.analytic_flight, bool):
+            raise ValueError(f"integrator.analytic_flight = {self.analytic_flight!r}: must be true or false")
         if not self.max_rhs_evaluations >= 1:
             raise ValueError(f"integrator.max_rhs_evaluations = {self.max_rhs_evaluations!r}: must be >= 1")
         if self.method not in ("LSODA", "BDF", "Radau"):
@@ -128,8 +144,8 @@ class HopResult:
     y: NDArray[np.float64] = field(default_factory=lambda: np.zeros((STATE_SIZE, 0)))
 
     def decimated(self, max_points: int = 2000) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``(t, y)`` thinned to at most ``max_points`` solver steps, always keeping the first
-        and last, for plots and recordings."""
+        """``(t, y)`` thinned to at most ``max_points`` of its points (solver steps, and samples
+        of closed-form flights), always keeping the first and last, for plots and recordings."""
         if len(self.t) <= max_points:
             return self.t, self.y
         idx = np.unique(np.linspace(0, len(self.t) - 1, max_points).round().astype(int))
@@ -140,6 +156,16 @@ class HopResult:
         """Horizontal distance from take-off to rest (to the first touchdown if not settled)."""
         end = self.settled or self.touchdown
         return None if end is None else end.distance_m
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """One stretch of a run: the states it went through and why it stopped: ``"gap"`` (a
+    contact started or ended), ``"apex"`` (apex or clearance) or ``None`` (its end time)."""
+
+    t: NDArray[np.float64]
+    y: NDArray[np.float64]
+    hit: str | None
 
 
 def up_direction(gravity: GravityModel, r: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -282,25 +308,34 @@ class HopSimulation:
                 segment_end = min(segment_end, t + hop.settle_time_s)
             # The brake law is smooth within a segment; its piece is taken at the segment start
             # so the solver's last stage, at a breakpoint, still sees this piece.
-            fun = self._fun(brake.phase(t) if brake is not None else None)
+            piece = brake.phase(t) if brake is not None else None
+            flight = (FreeFlight.start(t, y, self.model, self.gravity, piece)
+                      if settings.analytic_flight and not in_contact else None)
             try:
-                sol = solve_ivp(fun, (t, segment_end), y, method=settings.method, rtol=settings.rtol,
-                                atol=atol, events=events, max_step=settings.max_step_s)
+                segment = None if flight is None else self._fly(flight, segment_end, watching_apex)
+                if segment is None:
+                    sol = solve_ivp(self._fun(piece), (t, segment_end), y, method=settings.method,
+                                    rtol=settings.rtol, atol=atol, events=events, max_step=settings.max_step_s)
+                    if sol.status == -1 or not np.all(np.isfinite(sol.y)):
+                        result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"
+                        break
+                    stopped = sol.status == 1
+                    hit = ("gap" if stopped and len(sol.t_events[0]) > 0 else
+                           "apex" if stopped and watching_apex and len(sol.t_events[1]) + len(sol.t_events[2]) > 0
+                           else None)
+                    segment = _Segment(sol.t, sol.y, hit)
             except (SimulationError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
                 result.error = f"integration failed at t = {t:.6g} s: {exc}"
                 break
-            if sol.status == -1 or not np.all(np.isfinite(sol.y)):
-                result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"
-                break
-            ts.append(sol.t[1:])
-            ys.append(sol.y[:, 1:])
-            t, y = float(sol.t[-1]), sol.y[:, -1].copy()
+            ts.append(segment.t[1:])
+            ys.append(segment.y[:, 1:])
+            t, y = float(segment.t[-1]), segment.y[:, -1].copy()
             y[6:10] /= np.linalg.norm(y[6:10])
 
-            hit_gap = sol.status == 1 and len(sol.t_events[0]) > 0
-            hit_apex = sol.status == 1 and watching_apex and (len(sol.t_events[1]) + len(sol.t_events[2])) > 0
+            hit_gap = segment.hit == "gap"
+            hit_apex = segment.hit == "apex"
             if follow == "rest" and result.takeoff is not None:
-                calm_since = self._update_calm(sol, calm_since)
+                calm_since = self._update_calm(segment, calm_since)
             if hit_gap and in_contact:
                 in_contact = False
                 result.contact_intervals.append((contact_since, t))
@@ -347,6 +382,27 @@ class HopSimulation:
         result.t = np.concatenate(ts)
         result.y = np.concatenate(ys, axis=1)
         return result
+
+    def _fly(self, flight: FreeFlight, t_stop: float, watching_apex: bool) -> _Segment | None:
+        """The closed-form flight up to ``t_stop`` or its first event, where the integrator
+        with the run's events would stop; ``None`` if the flight does not clear the terrain
+        at its start (a grazing contact end: left to the integrator)."""
+        hit = None
+        if watching_apex:
+            apex = apex_time(flight)
+            if apex is not None and apex <= t_stop:
+                t_stop, hit = apex, "apex"
+            clear = clearance_time(flight, self.terrain, self.hull_radius_m, t_stop)
+            if clear is not None:
+                t_stop, hit = clear, "apex"
+        try:
+            touch = first_contact(flight, self.terrain, self.model.hull_vertices, t_stop)
+        except FlightStartsInContact:
+            return None
+        if touch is not None:
+            t_stop, hit = touch, "gap"
+        times = sample_times(flight, t_stop, self.hull_radius_m)
+        return _Segment(times, flight.state(times), hit)
 
     def settle(self, y0: NDArray[np.float64], max_time_s: float) -> NDArray[np.float64]:
         """Integrate from ``y0`` with the wheels still until the rover is at rest in contact,

@@ -1,0 +1,337 @@
+"""Rock fields of the paper's §2.1 (eqs. 15-19): sizes, counts, seeds, contact, gap, placing."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection
+from scipy.spatial.transform import Rotation
+from scipy.stats import kstest
+
+from hop_sim import cli, config, scenario
+from hop_sim.contact import ContactParams
+from hop_sim.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
+from hop_sim.terrain import (
+    GROUND_ID,
+    PRESETS,
+    SHAPES,
+    SPHERE_SUBDIVISIONS,
+    FlatTerrain,
+    RockFieldSpec,
+    export_terrain_mesh,
+    make_terrain,
+    rock_sizes,
+    settled_state,
+    terrain_mesh,
+)
+
+CUBE = ConvexPolyhedron.cube(0.2)
+ROCK_PRESETS = [name for name, bin_m in PRESETS.items() if bin_m is not None]
+
+
+@pytest.fixture(scope="module")
+def fine():
+    return make_terrain("rocks_1_2cm", seed=0)
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    return make_terrain("rocks_3_4cm", seed=1)
+
+
+def truncated_power_cdf(d_min, d_max, alpha):
+    """Eq. 15 renormalised to [d_min, d_max]."""
+    return lambda d: (1.0 - (d_min / d) ** alpha) / (1.0 - (d_min / d_max) ** alpha)
+
+
+def rock_polyhedron(terrain, k):
+    """Rock k whole (not cut), rebuilt from the public per-rock arrays."""
+    d = terrain.diameters_m[k]
+    make = {
+        "sphere": lambda: ConvexPolyhedron.geodesic_sphere(d, SPHERE_SUBDIVISIONS),
+        "tetrahedron": lambda: ConvexPolyhedron.tetrahedron(d),
+        "cube": lambda: ConvexPolyhedron.cube(d / math.sqrt(3.0)),
+        "octahedron": lambda: ConvexPolyhedron.octahedron(d),
+        "dodecahedron": lambda: ConvexPolyhedron.dodecahedron(d),
+        "icosahedron": lambda: ConvexPolyhedron.icosahedron(d),
+    }[SHAPES[terrain.kinds[k]]]
+    return make().vertices @ terrain.rotations[k].T + terrain.centers_m[k]
+
+
+ABOVE_GROUND = [0.0, 0.0, -1.0, 0.0]  # -z <= 0
+BELOW_GROUND = [0.0, 0.0, 1.0, 0.0]
+
+
+def intersection_volume(*vertex_sets, side=ABOVE_GROUND):
+    """Volume of the intersection of the convex hulls of ``vertex_sets`` and one side of the
+    ground plane, by scipy's half-space intersection: independent of geometry.py and terrain.py."""
+    halfspaces = np.vstack([ConvexHull(v).equations for v in vertex_sets] + [[side]])
+    # Chebyshev centre: the point deepest inside all half-spaces, and how deep.
+    norms = np.linalg.norm(halfspaces[:, :3], axis=1)
+    res = linprog([0, 0, 0, -1], A_ub=np.column_stack([halfspaces[:, :3], norms]), b_ub=-halfspaces[:, 3],
+                  bounds=[(None, None)] * 3 + [(0, None)])
+    if res.status != 0 or res.x[3] < 1e-9:
+        return 0.0
+    return ConvexHull(HalfspaceIntersection(halfspaces, res.x[:3]).intersections).volume
+
+
+def placed_cube(x, y, bottom_z, R=np.eye(3)):
+    low = (CUBE.vertices @ R.T)[:, 2].min()
+    return CUBE.transformed(R, np.array([x, y, bottom_z - low]))
+
+
+def overlap_volume_brute_force(terrain, hull):
+    """rover ∩ ground plus rover ∩ every cut rock, over all rocks near the hull (no index)."""
+    reach = np.linalg.norm(hull.vertices[:, :2] - hull.vertices[:, :2].mean(axis=0), axis=1).max() + terrain.spec.d_max_m
+    near = np.flatnonzero(np.linalg.norm(terrain.centers_m[:, :2] - hull.vertices[:, :2].mean(axis=0), axis=1) < reach)
+    return ground_contact_elements(hull, GROUND_ID).volume + sum(
+        polyhedron_contact_elements(hull, terrain.rock(int(k)), int(k)).volume for k in near)
+
+
+# --- sizes and counts (eqs. 15-19) ------------------------------------------------------------
+
+@pytest.mark.parametrize("alpha", [1.0, 2.5])
+def test_rock_sizes_pass_ks_test_against_the_truncated_power_law(alpha):
+    d = rock_sizes(np.random.default_rng(2024), 100_000, 0.01, 0.02, alpha)
+    assert kstest(d, truncated_power_cdf(0.01, 0.02, alpha)).pvalue > 0.01
+
+
+def test_rock_sizes_lie_in_the_bin():
+    d = rock_sizes(np.random.default_rng(5), 100_000, 0.03, 0.04, 1.0)
+    assert d.min() >= 0.03 and d.max() <= 0.04
+    # With alpha = 1 the median is the harmonic middle 2 d_min d_max / (d_min + d_max).
+    assert np.median(d) == pytest.approx(2 * 0.03 * 0.04 / 0.07, rel=2e-3)
+
+
+@pytest.mark.parametrize("preset, count", [
+    ("rocks_1_2cm", 17778), ("rocks_3_4cm", 3265), ("rocks_5_6cm", 1322),
+    ("rocks_7_8cm", 711), ("rocks_9_10cm", 443), ("rocks_11_12cm", 302)])
+def test_rock_count_is_4_over_middle_size_squared(preset, count):
+    d_min, d_max = PRESETS[preset]
+    assert count == round(4.0 / ((d_min + d_max) / 2) ** 2)
+    terrain = make_terrain(preset, seed=3)
+    assert terrain.rock_count == len(terrain.diameters_m) == count
+    assert terrain.diameters_m.min() >= d_min and terrain.diameters_m.max() <= d_max
+    assert np.abs(terrain.centers_m[:, :2]).max() <= 1.0
+
+
+def test_rock_count_scales_with_the_plane_area():
+    assert RockFieldSpec(0.01, 0.02, size_m=4.0).count == round(16.0 / 0.015**2)
+    assert RockFieldSpec(0.01, 0.02, size_m=2.0 * math.sqrt(10.0)).count == pytest.approx(177778, abs=1)
+
+
+def test_shapes_are_drawn_uniformly_and_rocks_sit_a_quarter_of_their_height_deep(fine):
+    counts = np.bincount(fine.kinds, minlength=len(SHAPES))
+    expected = fine.rock_count / len(SHAPES)
+    # Multinomial counts: 4 standard deviations.
+    assert np.all(np.abs(counts - expected) < 4 * math.sqrt(expected))
+    for k in range(0, fine.rock_count, 997):
+        z = rock_polyhedron(fine, k)[:, 2]
+        assert z.min() == pytest.approx(-0.25 * (z.max() - z.min()), abs=1e-15)
+        assert fine.tops_m[k] == pytest.approx(z.max(), abs=1e-15)
+
+
+def test_same_seed_gives_bitwise_the_same_terrain_and_another_seed_another():
+    a, b, c = (make_terrain("rocks_5_6cm", seed=s) for s in (7, 7, 8))
+    for name in ("kinds", "diameters_m", "rotations", "centers_m", "tops_m"):
+        assert getattr(a, name).tobytes() == getattr(b, name).tobytes()
+    assert terrain_mesh(a).vertices.tobytes() == terrain_mesh(b).vertices.tobytes()
+    assert not np.array_equal(a.diameters_m, c.diameters_m)
+    assert not np.array_equal(a.centers_m, c.centers_m)
+
+
+# --- contact ----------------------------------------------------------------------------------
+
+def test_spring_force_on_more_than_50_rocks_is_cl_times_the_overlap_volume(fine):
+    hull = placed_cube(0.3, -0.4, 0.004, Rotation.from_rotvec([0.04, -0.03, 0.5]).as_matrix())
+    elements = fine.elements(hull)
+    on_rocks = elements.body_id >= 0
+    touched = set(elements.body_id[on_rocks].tolist())
+    assert len(touched) > 50 and not np.any(elements.body_id == GROUND_ID)
+    c_l = ContactParams().c_l
+    spring = c_l * float(elements.area[on_rocks] @ elements.depth[on_rocks])
+    near = np.flatnonzero(np.linalg.norm(fine.centers_m[:, :2] - [0.3, -0.4], axis=1) < 0.16)
+    volumes = {int(k): intersection_volume(hull.vertices, rock_polyhedron(fine, k)) for k in near}
+    assert {k for k, v in volumes.items() if v > 0} == touched
+    assert spring == pytest.approx(c_l * sum(volumes.values()), rel=1e-6)
+
+
+def test_rover_in_ground_and_rocks_counts_each_volume_once(coarse):
+    hull = placed_cube(-0.2, 0.5, -0.002, Rotation.from_rotvec([0.1, 0.05, 0.0]).as_matrix())
+    elements = coarse.elements(hull)
+    ground = elements.body_id == GROUND_ID
+    assert elements.area[ground] @ elements.depth[ground] == pytest.approx(
+        intersection_volume(hull.vertices, side=BELOW_GROUND), rel=1e-9)
+    near = np.flatnonzero(np.linalg.norm(coarse.centers_m[:, :2] - [-0.2, 0.5], axis=1) < 0.2)
+    rocks = sum(intersection_volume(hull.vertices, rock_polyhedron(coarse, k)) for k in near)
+    assert elements.area[~ground] @ elements.depth[~ground] == pytest.approx(rocks, rel=1e-6)
+    assert rocks > 0
+
+
+def random_poses(terrain, rng, count, depth_m):
+    """Random orientations over random spots, lowered to first contact (bisection on whether
+    any contact element exists), then moved by ``depth_m`` along z (down for > 0)."""
+    for _ in range(count):
+        R = Rotation.random(rng=rng).as_matrix()
+        x, y = rng.uniform(-0.7, 0.7, 2)
+        hi = terrain.top_height_near(x, y, 0.18) + 0.001
+        lo = -0.01
+        while hi - lo > 1e-10:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if len(terrain.elements(placed_cube(x, y, mid, R))) else (lo, mid)
+        yield placed_cube(x, y, hi - depth_m, R)
+
+
+@pytest.mark.parametrize("depth_m", [1e-6, -1e-6, 3e-4])
+def test_gap_is_negative_exactly_when_the_rover_overlaps_the_terrain(coarse, depth_m):
+    rng = np.random.default_rng(11)
+    overlaps = []
+    for hull in random_poses(coarse, rng, 40, depth_m):
+        overlaps.append(overlap_volume_brute_force(coarse, hull) > 0.0)
+        assert (coarse.gap(hull.vertices) < 0.0) == overlaps[-1]
+        assert (len(coarse.elements(hull)) > 0) == overlaps[-1]
+    assert all(overlaps) if depth_m > 0 else not any(overlaps)
+
+
+def test_gap_is_lipschitz_along_a_path_through_contact(coarse):
+    # The separating-axis value moves by at most the translation plus (lever arm) x rotation.
+    rng = np.random.default_rng(3)
+    hull = next(random_poses(coarse, rng, 1, 0.0))
+    steps = 2000
+    down, turn = 2e-6, 2e-6  # per step: m along -z, rad about a fixed axis
+    axis = Rotation.from_rotvec([0.3, -0.2, 0.9])
+    centre = hull.vertices.mean(axis=0)
+    gaps = []
+    for i in range(steps):
+        R = Rotation.from_rotvec(axis.as_rotvec() / np.linalg.norm(axis.as_rotvec()) * turn * i).as_matrix()
+        shift = np.array([0.0, 0.0, 1e-3 - down * i])
+        gaps.append(coarse.gap((hull.vertices - centre) @ R.T + centre + shift))
+    gaps = np.array(gaps)
+    assert gaps[0] > 0 > gaps[-1]
+    assert np.abs(np.diff(gaps)).max() <= down + 0.5 * turn + 1e-15
+
+
+def test_gap_is_the_lowest_vertex_height_far_from_rocks_and_capped_above_them(coarse):
+    hull = placed_cube(0.0, 0.0, 0.5)
+    assert coarse.gap(hull.vertices) == pytest.approx(0.5 * 0.03)  # the cap, d_min / 2
+    assert FlatTerrain().gap(hull.vertices) == pytest.approx(0.5)
+
+
+def test_surface_height_is_the_top_of_the_highest_rock_there(coarse):
+    rng = np.random.default_rng(4)
+    for k in rng.choice(coarse.rock_count, 20, replace=False):
+        pts = coarse.rock(int(k)).vertices
+        top = pts[np.argmax(pts[:, 2])]
+        assert coarse.surface_height(top[0], top[1]) >= top[2] - 1e-12
+    needle = np.array([[0.0, 0.0, 0.0], [1e-10, 0.0, 0.0], [0.0, 1e-10, 0.0], [0.0, 0.0, 1e-3]])
+    for x, y in rng.uniform(-0.9, 0.9, (200, 2)):
+        h = coarse.surface_height(x, y)
+        # A thin vertical needle standing just above that height touches nothing; pushed just
+        # below it, it enters a rock (or the ground).
+        assert coarse.gap(needle + [x, y, h + 1e-7]) > 0.0
+        assert coarse.gap(needle + [x, y, h - 1e-7]) < 0.0
+        assert 0.0 <= h <= coarse.top_height_near(x, y, 0.0)
+
+
+def test_top_height_near_bounds_every_rock_within_the_radius(coarse):
+    rng = np.random.default_rng(6)
+    for x, y, r in np.column_stack([rng.uniform(-1, 1, (50, 2)), rng.uniform(0.0, 0.3, 50)]):
+        within = np.hypot(*(coarse.centers_m[:, :2] - [x, y]).T) < r
+        assert coarse.top_height_near(x, y, r) >= coarse.tops_m[within].max(initial=0.0)
+
+
+# --- placing the rover ------------------------------------------------------------------------
+
+def test_settled_rover_on_flat_ground_sinks_mg_over_cl_a():
+    sc = scenario.build(config.load())
+    y = settled_state(sc, 0.3, -0.2, 0.7)
+    sim = sc.simulation
+    assert np.linalg.norm(y[3:6]) < 1e-6 and sim.gap(y) < 0.0
+    assert y[0:2] == pytest.approx([0.3, -0.2], abs=1e-12)
+    assert 0.1 - y[2] == pytest.approx(sim.model.mass_kg * 1e-4 / (sim.contact.c_l * 0.04), rel=1e-6)
+
+
+def test_rover_settled_at_a_random_position_on_rocks_is_at_rest_in_contact_held_by_friction():
+    sc = scenario.build(config.load(overrides=["terrain.preset=rocks_1_2cm", "terrain.seed=2"]))
+    sim = sc.simulation
+    x, y, yaw = np.random.default_rng(8).uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 2 * math.pi])
+    state = settled_state(sc, x, y, yaw)
+    assert np.linalg.norm(state[3:6]) + sim.hull_radius_m * np.linalg.norm(state[10:13]) < 1e-6
+    assert sim.gap(state) < 0.0
+    assert np.hypot(state[0] - x, state[1] - y) < 0.02
+    elements, force, moment, _, _ = sim.contact_state(state)
+    assert np.all(elements.body_id >= 0) and len(set(elements.body_id.tolist())) >= 3  # on rocks
+    weight = sim.model.mass_kg * 1e-4
+    # The springs carry the weight with no tilting moment ...
+    assert force[2] == pytest.approx(weight, rel=1e-6)
+    assert np.abs(moment[:2]).max() < 1e-6 * weight * sim.hull_radius_m
+    # ... and friction can hold the rest: the tangential load is below mu times the normal.
+    assert np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2]
+
+
+@pytest.mark.parametrize("x, y, key", [(0.9, 0.0, "start.x_m"), (0.0, -1.5, "start.y_m"),
+                                       (math.nan, 0.0, "start.x_m")])
+def test_settling_off_the_terrain_raises_naming_the_start_key(x, y, key):
+    sc = scenario.build(config.load(overrides=["terrain.preset=rocks_11_12cm"]))
+    with pytest.raises(ValueError, match=key):
+        settled_state(sc, x, y, 0.0)
+
+
+# --- meshes -----------------------------------------------------------------------------------
+
+def test_mesh_is_the_ground_square_and_the_rocks_above_it(tmp_path):
+    terrain = make_terrain("rocks_11_12cm", seed=2)
+    mesh = terrain_mesh(terrain)
+    assert mesh.vertices[:, 2].min() >= -1e-15
+    assert mesh.vertices[:, 2].max() == pytest.approx(terrain.tops_m.max(), abs=1e-12)
+    # Every rock's surface above z = 0, and the square ground plane's two triangles.
+    ground = np.abs(mesh.triangles[..., 2]).max(axis=1) == 0.0
+    assert mesh.area_faces[ground].sum() >= 4.0 - 1e-9
+    for suffix in ("stl", "obj", "glb"):
+        path = tmp_path / f"terrain.{suffix}"
+        export_terrain_mesh(terrain, path)
+        import trimesh
+
+        loaded = trimesh.load(path, force="mesh")
+        assert len(loaded.faces) == len(mesh.faces)
+    with pytest.raises(ValueError, match="unsupported mesh format"):
+        export_terrain_mesh(terrain, tmp_path / "terrain.ply")
+
+
+# --- bad input --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("overrides, key", [
+    (["terrain.preset=rocks_2cm"], "terrain.preset"),
+    (["terrain.preset=rocks_1_2cm", "terrain.d_min_m=0.03"], "terrain.d_min_m"),
+    (["terrain.preset=rocks_1_2cm", "terrain.d_max_m=-0.01"], "terrain.d_max_m"),
+    (["terrain.preset=rocks_1_2cm", "terrain.size_m=0"], "terrain.size_m"),
+    (["terrain.preset=rocks_1_2cm", "terrain.alpha=-1"], "terrain.alpha"),
+    (["terrain.preset=rocks_1_2cm", "terrain.embed_fraction=1"], "terrain.embed_fraction"),
+    (["terrain.preset=rocks_1_2cm", "terrain.shapes=cube,pebble"], "terrain.shapes"),
+    (["terrain.preset=rocks_1_2cm", "terrain.seed=-3"], "terrain.seed"),
+])
+def test_bad_terrain_config_is_a_one_line_error_naming_the_key(overrides, key):
+    with pytest.raises(config.ConfigError) as err:
+        scenario.build(config.load(overrides=overrides))
+    assert str(err.value).startswith(key) and "\n" not in str(err.value)
+
+
+def test_unknown_preset_error_lists_the_presets():
+    with pytest.raises(ValueError) as err:
+        make_terrain("boulders", 0)
+    assert all(name in str(err.value) for name in PRESETS)
+
+
+def test_hop_terrain_prints_counts_and_exports_and_exits_2_on_bad_input(capsys, tmp_path):
+    out = tmp_path / "t.glb"
+    assert cli.main(["terrain", "--preset", "rocks_9_10cm", "--seed", "4", "--export", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["rock_count"] == 443 and sum(summary["shapes"].values()) == 443
+    assert 0.09 <= summary["d_min_m"] <= summary["d_median_m"] <= summary["d_max_m"] <= 0.10
+    assert out.stat().st_size > 0 and summary["export"]["triangles"] > 443 * 4
+    assert cli.main(["terrain", "--preset", "rocks_9_10cm", "--set", "terrain.d_max_m=0.05"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "terrain.d_min_m" in err
+    assert cli.main(["terrain", "--preset", "flat", "--export", str(tmp_path / "t.ply")]) == 2
