@@ -80,3 +80,31 @@ def test_a_subscriber_that_starts_after_a_takeoff_still_receives_it(stack, proce
     (late,) = _client(stack, processes, "takeoffs")
     assert late["count"] >= 2  # the trial hop's and the real hop's, published before it joined
     assert late["v_h"][-1] > 0.0 and late["hop_ids"] == sorted(late["hop_ids"])
+
+
+@pytest.mark.parametrize("exe, args, message", [
+    (SIMULATOR, ["-p", "contact.frictoin_mu:=0.3"], "simulator: unknown parameter for node 'simulator': contact.frictoin_mu"),
+    (SIMULATOR, ["-p", "contact.poisson_ratio:=0.7"], "simulator: contact.poisson_ratio = 0.7: must be in (0, 0.5)"),
+    (SIMULATOR, ["-p", "terrain.preset:=moon"], "simulator: terrain.preset = 'moon'"),
+    (CONTROLLER, ["-p", "beta_trail:=3.0"], "controller: unknown parameter for node 'controller': beta_trail"),
+    (CONTROLLER, ["-p", "g_m_s2:=-1.0"], "controller: g_m_s2 = -1.0: must be a finite number > 0"),
+])
+def test_a_bad_parameter_at_start_is_one_line_naming_it_and_a_non_zero_exit(ros_env, processes, exe, args, message):
+    proc = processes.start([exe, "--ros-args", *args], ros_env)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    lines = [line for line in err.strip().splitlines() if line]
+    assert len(lines) == 1 and lines[0].startswith(message), err
+
+
+def test_hop_demo_plans_executes_records_and_replays(ros_env, processes, tmp_path):
+    hop = str(INSTALL / "hop_sim" / "lib" / "hop_sim" / "hop")
+    proc = processes.start([hop, "demo", "--out", str(tmp_path), "--json"], ros_env)
+    out, err = proc.communicate(timeout=240)
+    assert proc.returncode == 0, err
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["success"] and summary["trial_hop_performed"]
+    assert summary["achieved_distance_m"] == pytest.approx(2.0, rel=0.05)
+    assert summary["recording"] == str(tmp_path / "demo.mcap") and (tmp_path / "demo.mcap").is_file()
+    assert summary["recording_closed_cleanly"] and summary["recorded_takeoffs"] == 2
+    assert summary["replayed_messages"] == summary["recording_messages"] > 1000

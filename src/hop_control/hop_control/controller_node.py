@@ -31,6 +31,7 @@ from hop_msgs.msg import BrakeCommand, RoverState
 from hop_msgs.srv import PlanHop
 from hop_sim.attitude import rotation_matrix
 from hop_sim.rosenv import default_to_localhost
+from hop_sim.simulator_node import reject_unknown_parameters
 
 from .planner import Calibration, PlanError, calibrate, choose_direction, plan_hop
 
@@ -53,6 +54,7 @@ class ControllerNode(Node):
                 raise ValueError(f"{key} = {self.p[key]!r}: must be a finite number > 0")
         if self.default_method not in METHODS:
             raise ValueError(f"method = {self.default_method!r}: must be one of {', '.join(METHODS)}")
+        reject_unknown_parameters(self)
         group = ReentrantCallbackGroup()
         self.calibration: Calibration | None = None
         self.state: RoverState | None = None

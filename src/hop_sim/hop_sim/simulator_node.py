@@ -60,6 +60,16 @@ STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
 NODE_PARAMETERS = {"state_rate_hz": 20.0, "flight_state_rate_hz": 1.0, "real_time_factor": 0.0}
 
 
+def reject_unknown_parameters(node: Node) -> None:
+    """An override (``-p name:=value`` or a params file) for a parameter the node never
+    declared is a typo rclpy would silently ignore; refuse it, naming it."""
+    # rclpy keeps the command-line and file overrides in this attribute; it has no public getter.
+    unknown = sorted(set(node._parameter_overrides) - {name for name in node._parameters} - {"use_sim_time"})
+    if unknown:
+        raise config.ConfigError(f"unknown parameter{'s' if len(unknown) > 1 else ''} for node "
+                                 f"'{node.get_name()}': {', '.join(unknown)}")
+
+
 def sample_times(result: HopResult, t_brake: float, contact_rate_hz: float,
                  flight_rate_hz: float) -> np.ndarray:
     """Publication times of a hop: a coarse grid over the run, a fine one in each contact
@@ -100,6 +110,7 @@ class SimulatorNode(Node):
         if not node_params["real_time_factor"] >= 0:
             raise config.ConfigError(f"real_time_factor = {node_params['real_time_factor']!r}: must be >= 0")
         self.rates = node_params
+        reject_unknown_parameters(self)
         self.scenario = scenario.build(self.cfg)
         self.simulation = self.scenario.simulation
         self.t = 0.0
