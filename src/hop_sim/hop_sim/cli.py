@@ -235,8 +235,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.target) and args.target > 0):
         raise UsageError(f"--target {args.target!r}: must be a finite distance > 0 (m)")
-    sim_args = ["--ros-args"] + [a for kv in args.set for a in ("-p", kv.replace("=", ":=", 1))] if args.set else []
-    return demo.run(args.out, args.target, args.heading, args.json, sim_args, replay_s=3.0)
+    sim_args = ["--ros-args", "--params-file", str(CONFIG_DIR / "simulator.yaml")]
+    sim_args += [a for kv in args.set for a in ("-p", kv.replace("=", ":=", 1))]
+    ctl_args = ["--ros-args", "--params-file", str(CONFIG_DIR / "controller.yaml")]
+    return demo.run(args.out, args.target, args.heading, args.json, sim_args, ctl_args, replay_s=3.0)
 
 
 def build_parser() -> argparse.ArgumentParser:

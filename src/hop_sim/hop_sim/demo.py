@@ -111,7 +111,7 @@ def _plan_hop(target_m: float, heading_rad: float, timeout_s: float) -> dict:
 
 
 def run(out_dir: pathlib.Path, target_m: float, heading_rad: float, as_json: bool,
-        sim_args: list[str], replay_s: float) -> int:
+        sim_args: list[str], controller_args: list[str], replay_s: float) -> int:
     default_to_localhost()
     out_dir.mkdir(parents=True, exist_ok=True)
     recording = out_dir / "demo.mcap"
@@ -124,7 +124,7 @@ def run(out_dir: pathlib.Path, target_m: float, heading_rad: float, as_json: boo
     summary: dict = {"target_m": target_m, "recording": str(recording)}
     try:
         nodes.append(_Process("simulator", [_executable("hop_sim", "simulator"), *sim_args], out_dir))
-        nodes.append(_Process("controller", [_executable("hop_control", "controller")], out_dir))
+        nodes.append(_Process("controller", [_executable("hop_control", "controller"), *controller_args], out_dir))
         for node in nodes:
             node.wait_for((READY[node.name],), 30.0)
         recorder.wait_for(tuple(f"recording {topic} " for topic in RECORDED_BEFORE_START), 30.0)

@@ -35,6 +35,7 @@ import importlib
 import os
 import pathlib
 import signal
+import threading
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -477,6 +478,23 @@ class Recorder:
         self.node.destroy_node()
 
 
+def _drain(executor, recording: McapRecording, quiet_s: float = 0.5, limit_s: float = 10.0) -> None:
+    """Keep taking messages until none has arrived for ``quiet_s`` (at most ``limit_s``);
+    ``/clock``, which an idle simulator repeats, does not count as arriving."""
+    def backlog_written() -> int:
+        return sum(n for topic, n in recording.counts().items() if topic != CLOCK_TOPIC)
+
+    written = backlog_written()
+    now = time.monotonic()
+    quiet_since, deadline = now, now + limit_s
+    while now < deadline and now - quiet_since < quiet_s:
+        executor.spin_once(timeout_sec=0.05)
+        now = time.monotonic()
+        total = backlog_written()
+        if total != written:
+            written, quiet_since = total, now
+
+
 def record(out: str | os.PathLike, topics: Sequence[str] | None = None,
            ros_args: Sequence[str] | None = None) -> int:
     """Record until SIGINT / SIGTERM; print one line with what was written. Returns 0.
@@ -490,11 +508,24 @@ def record(out: str | os.PathLike, topics: Sequence[str] | None = None,
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
     recorder = None
+    stop = threading.Event()
     try:
-        rclpy.init(args=list(ros_args) if ros_args is not None else None)
+        # Our own signal handling, so the context outlives the signal and the messages DDS
+        # has already delivered (a burst from a simulator running flat out) still get written.
+        rclpy.init(args=list(ros_args) if ros_args is not None else None,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
         recorder = Recorder(recording, topics)
-        rclpy.spin(recorder.node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(recorder.node)
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        _drain(executor, recording)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

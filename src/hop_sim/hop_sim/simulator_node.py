@@ -201,6 +201,9 @@ class SimulatorNode(Node):
                                            speed=float(np.linalg.norm(y[3:6])),
                                            contact_element_count=len(elements))
             goal_handle.publish_feedback(feedback)
+        # An event at the very end (settling) can round past the last sample time.
+        for _, publish in events:
+            publish()
 
     def _idle_clock(self) -> None:
         if not self._busy.locked():
