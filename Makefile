@@ -17,5 +17,10 @@ test: setup
 demo: setup
 	@$(ENV) && hop demo
 
+# The paper's study (SPEC §5): 678 take-offs, results, figures and report in out/paper/.
+.PHONY: study
+study: setup
+	@$(ENV) && cd $(ROOT) && hop study config/studies/paper.yaml --out out/paper
+
 clean:
 	rm -rf $(ROOT)/ros2_ws/build $(ROOT)/ros2_ws/install $(ROOT)/ros2_ws/log

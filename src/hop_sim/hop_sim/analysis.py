@@ -1,0 +1,686 @@
+"""Study analysis: the paper's statistics (§2.2, eqs. 22-29), its figures (Figs. 4-8, §3.1) and
+the report that sets our numbers beside the paper's.
+
+Statistics
+----------
+- Per group (terrain): mean, standard deviation (sample, ddof = 1, as eq. 25's ``(W_i - 1) e_i^2``
+  implies) and the *range without outliers*: max - min of the values inside Tukey's fences
+  ``[Q1 - 1.5 IQR, Q3 + 1.5 IQR]`` (quartiles by linear interpolation, numpy's default), which
+  is also the span of the box plots' whiskers (matplotlib's ``whis=1.5``).
+- One-way ANOVA across groups: F and p from ``scipy.stats.f_oneway``; the sums of squares
+  ``SS_b = sum_i W_i (o_i - o)^2`` (eq. 22) and ``SS_w = sum_i sum_j (o_ij - o_i)^2`` (eq. 23) from
+  the data, and the effect size ``eta^2 = SS_b / (SS_b + SS_w)`` (eq. 29).
+- ANOVA from summary statistics (``anova_from_summary``): the paper's own arithmetic, eqs.
+  22-28, from group means, standard deviations and sizes alone (``SS_w = sum_i (W_i - 1) e_i^2``,
+  eq. 25). From its Table 2 it gives F = 31.1 and eta^2 = 0.208, as the paper states.
+- ``proportional_fit``: the least-squares ``y = k x`` through the origin (eq. 30's v_h = k beta)
+  and ``R^2 = 1 - SS_res / SS_tot`` with ``SS_tot`` about the mean of y.
+
+Which of the paper's conclusions hold is decided by rules stated in the report (``RULES``) from
+the data; nothing in the report is written in advance but the paper's own numbers.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import math
+import pathlib
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from . import terrain as terrain_mod
+
+TUKEY_K = 1.5
+#: A take-off angle "follows arccot(mu)" within this (deg).
+ANGLE_TOL_DEG = 2.0
+#: Eq. 30's proportionality "holds" at or above this R^2.
+LINEAR_R2 = 0.99
+#: Saturation (§3.1.1): v_h within this fraction of its value at the longest brake.
+SATURATION_REL = 0.01
+SIGNIFICANCE = 0.001
+
+RULES = (
+    f"range without outliers: max - min of the values inside Tukey's fences [Q1 - {TUKEY_K:g} IQR, "
+    f"Q3 + {TUKEY_K:g} IQR] (the box plots' whiskers)",
+    f"angle law: |theta_h - arccot(mu)| <= {ANGLE_TOL_DEG:g} deg",
+    f"significant: p < {SIGNIFICANCE:g}",
+    f"v_h proportional to beta (eq. 30): R^2 >= {LINEAR_R2:g} for the fit through the origin",
+    f"brake saturation: from some t_c on, take-off before the brake ends and v_h within "
+    f"{100 * SATURATION_REL:g}% of its value at the longest t_c",
+    "monotonic in rock size: strictly increasing or decreasing over the rock terrains in size order",
+)
+
+#: The paper's Table 2 (v_h, m/s; 100 positions per terrain at mu = 0.75) and its ANOVA (§2.2).
+PAPER_TABLE2 = {
+    "rocks_1_2cm": (0.0140, 0.0102, 0.0340),
+    "rocks_3_4cm": (0.0157, 0.0073, 0.0285),
+    "rocks_5_6cm": (0.0104, 0.0081, 0.0322),
+    "rocks_7_8cm": (0.0083, 0.0076, 0.0318),
+    "rocks_9_10cm": (0.0207, 0.0103, 0.0301),
+    "rocks_11_12cm": (0.0189, 0.0074, 0.0337),
+}
+PAPER_N = 100
+PAPER_ANOVA = {"ss_b": 0.0115, "ss_w": 0.0437, "ms_b": 2.29e-3, "ms_w": 7.36e-5, "f": 31.10,
+               "df_b": 5, "df_w": 594, "p": 3.51e-28, "eta2": 0.208}
+PAPER_MU_MC = 0.75
+
+
+# --- statistics ---------------------------------------------------------------------------
+
+def tukey_fences(values: Sequence[float], k: float = TUKEY_K) -> tuple[float, float]:
+    q1, q3 = np.percentile(np.asarray(values, dtype=float), [25.0, 75.0])
+    return float(q1 - k * (q3 - q1)), float(q3 + k * (q3 - q1))
+
+
+@dataclass(frozen=True)
+class GroupStats:
+    label: str
+    n: int
+    mean: float
+    std: float
+    range_without_outliers: float
+    low_fence: float
+    high_fence: float
+    outliers: int
+
+
+def group_stats(label: str, values: Sequence[float]) -> GroupStats:
+    v = np.asarray(values, dtype=float)
+    lo, hi = tukey_fences(v)
+    inside = v[(v >= lo) & (v <= hi)]
+    return GroupStats(label=label, n=len(v), mean=float(v.mean()), std=float(v.std(ddof=1)) if len(v) > 1 else math.nan,
+                      range_without_outliers=float(inside.max() - inside.min()), low_fence=lo, high_fence=hi,
+                      outliers=int(len(v) - len(inside)))
+
+
+@dataclass(frozen=True)
+class Anova:
+    """One-way ANOVA: Q groups, b values in all (eq. 24), the sums and mean squares of eqs.
+    22-27, F (eq. 28), p = P(F(Q - 1, b - Q) > F) and eta^2 (eq. 29)."""
+
+    groups: int
+    n_total: int
+    grand_mean: float
+    ss_b: float
+    ss_w: float
+    df_b: int
+    df_w: int
+    ms_b: float
+    ms_w: float
+    f: float
+    p: float
+    eta2: float
+
+
+def _anova(means: np.ndarray, counts: np.ndarray, ss_w: float, f_p: tuple[float, float] | None = None) -> Anova:
+    b, q = int(counts.sum()), len(means)
+    grand = float((counts * means).sum() / b)
+    ss_b = float((counts * (means - grand) ** 2).sum())
+    df_b, df_w = q - 1, b - q
+    ms_b, ms_w = ss_b / df_b, ss_w / df_w
+    if f_p is None:
+        f = ms_b / ms_w if ms_w > 0 else math.nan
+        f_p = (f, float(stats.f.sf(f, df_b, df_w)) if math.isfinite(f) else math.nan)
+    total = ss_b + ss_w
+    return Anova(groups=q, n_total=b, grand_mean=grand, ss_b=ss_b, ss_w=ss_w, df_b=df_b, df_w=df_w, ms_b=ms_b,
+                 ms_w=ms_w, f=float(f_p[0]), p=float(f_p[1]), eta2=ss_b / total if total > 0 else math.nan)
+
+
+def anova_from_summary(means: Sequence[float], stds: Sequence[float], counts: Sequence[int]) -> Anova:
+    """Eqs. 22-28 from group means, sample standard deviations and sizes (the paper's route from
+    its Table 2): ``SS_w = sum (W_i - 1) e_i^2`` (eq. 25)."""
+    m, s, w = (np.asarray(a, dtype=float) for a in (means, stds, counts))
+    return _anova(m, w, float(((w - 1.0) * s**2).sum()))
+
+
+def one_way_anova(groups: Sequence[Sequence[float]]) -> Anova:
+    """ANOVA of raw groups: F and p by ``scipy.stats.f_oneway``, sums of squares from the data."""
+    arrays = [np.asarray(g, dtype=float) for g in groups]
+    means = np.array([a.mean() for a in arrays])
+    ss_w = float(sum(((a - a.mean()) ** 2).sum() for a in arrays))
+    if ss_w > 0:
+        result = stats.f_oneway(*arrays)
+        f_p = (float(result.statistic), float(result.pvalue))
+    else:
+        f_p = (math.nan, math.nan)  # no spread within any group: F is undefined
+    return _anova(means, np.array([len(a) for a in arrays], dtype=float), ss_w, f_p)
+
+
+def proportional_fit(x: Sequence[float], y: Sequence[float]) -> tuple[float, float]:
+    """``k`` of the least-squares ``y = k x`` and its ``R^2`` (about the mean of y)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    k = float((x * y).sum() / (x * x).sum())
+    ss_tot = float(((y - y.mean()) ** 2).sum())
+    return k, (1.0 - float(((y - k * x) ** 2).sum()) / ss_tot) if ss_tot > 0 else math.nan
+
+
+def strictly_monotonic(values: Sequence[float]) -> bool:
+    d = np.diff(np.asarray(values, dtype=float))
+    return len(d) > 0 and (bool(np.all(d > 0)) or bool(np.all(d < 0)))
+
+
+def spearman(x: Sequence[float], y: Sequence[float]) -> float:
+    """Spearman's rank correlation, nan where it is undefined (a constant series)."""
+    if len(x) < 3 or np.ptp(np.asarray(y, dtype=float)) == 0 or np.ptp(np.asarray(x, dtype=float)) == 0:
+        return math.nan
+    return float(stats.spearmanr(x, y).statistic)
+
+
+# --- rows -> series -----------------------------------------------------------------------
+
+def arccot_deg(mu: float | np.ndarray) -> float | np.ndarray:
+    return np.degrees(np.arctan2(1.0, mu))
+
+
+def rock_size_cm(cfg: dict[str, Any]) -> float | None:
+    """Middle of the rock-size bin (cm) of a run's terrain; None for flat ground."""
+    bin_m = terrain_mod.PRESETS.get(cfg["terrain.preset"])
+    if bin_m is None:
+        return None
+    return 50.0 * ((cfg["terrain.d_min_m"] or bin_m[0]) + (cfg["terrain.d_max_m"] or bin_m[1]))
+
+
+def terrain_label(preset: str) -> str:
+    bin_m = terrain_mod.PRESETS.get(preset)
+    return "flat" if bin_m is None else f"{100 * bin_m[0]:g}-{100 * bin_m[1]:g} cm"
+
+
+@dataclass
+class Series:
+    """The ok runs of one terrain, seed and position, ordered by the swept value."""
+
+    label: str
+    terrain: str
+    size_cm: float | None
+    x: np.ndarray
+    v_h: np.ndarray
+    theta_deg: np.ndarray
+    time_s: np.ndarray
+    micro: np.ndarray
+
+
+def _series(rows: list[dict], key: str) -> list[Series]:
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["terrain"], r["terrain_seed"], round(r["x_m"], 9), round(r["y_m"], 9)), []).append(r)
+    seeds = {k[:2] for k in groups}
+    places = {k[2:] for k in groups}
+    out = []
+    for (preset, seed, x, y), members in groups.items():
+        members.sort(key=lambda r: r["config"][key])
+        label = terrain_label(preset)
+        if len({s for p, s in seeds if p == preset}) > 1:
+            label += f" seed {seed}"
+        if len(places) > 1:
+            label += f" at ({x:.2f}, {y:.2f})"
+        out.append(Series(label=label, terrain=preset, size_cm=rock_size_cm(members[0]["config"]),
+                          x=np.array([r["config"][key] for r in members], dtype=float),
+                          v_h=np.array([r["v_h_m_s"] for r in members]),
+                          theta_deg=np.degrees([r["theta_h_rad"] for r in members]),
+                          time_s=np.array([r["takeoff_time_s"] for r in members]),
+                          micro=np.array([r["micro_contacts"] for r in members])))
+    return sorted(out, key=lambda s: (s.size_cm or 0.0, s.label))
+
+
+# --- figures ------------------------------------------------------------------------------
+
+def _figure(nrows: int = 1, ncols: int = 1, size=(6.4, 4.4)):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    return fig, axes
+
+
+def _save(fig, folder: pathlib.Path, stem: str) -> list[str]:
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for suffix in ("png", "svg"):
+        path = folder / f"{stem}.{suffix}"
+        fig.savefig(path, dpi=150)
+        paths.append(str(path))
+    return paths
+
+
+def _fmt(value: float | None, digits: int = 4) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return f"{value:.{digits}g}" if abs(value) < 1e-3 and value != 0 else f"{value:.{digits}f}"
+
+
+def _trend(rho: float) -> str:
+    if not math.isfinite(rho):
+        return "no rank trend"
+    return "rises" if rho > 0 else "falls" if rho < 0 else "no rank trend"
+
+
+def _verdict(ok: bool | None) -> str:
+    return {True: "**holds**", False: "**does not hold**", None: "**not testable here**"}[ok]
+
+
+# --- part analyses ------------------------------------------------------------------------
+
+@dataclass
+class PartReport:
+    """A part's analysis: numbers (JSON), figure files (PNG + SVG) and Markdown lines."""
+
+    numbers: dict[str, Any]
+    figures: list[str]
+    lines: list[str]
+
+
+def _angle_claim(series: list[Series]) -> tuple[dict, list[str]]:
+    """Paper Fig. 4 / §3.1.4: theta_h = arccot(mu) for every mu on every terrain."""
+    numbers, lines = {}, []
+    holds_all = True
+    for s in series:
+        dev = s.theta_deg - arccot_deg(s.x)
+        bad = np.abs(dev) > ANGLE_TOL_DEG
+        numbers[s.label] = {"max_abs_deviation_deg": float(np.abs(dev).max()),
+                            "mu_outside_tolerance": s.x[bad].tolist()}
+        holds_all &= not bad.any()
+        if bad.any():
+            above = bool(np.all(dev[bad] > 0))
+            lines.append(f"  - {s.label}: off by up to {np.abs(dev).max():.2f} deg at mu = "
+                         f"{', '.join(f'{m:g}' for m in s.x[bad])}" + (
+                             "; theta_h stays above arccot(mu) there, the signature of a contact that sticks "
+                             "rather than slides (eq. 21 assumes sliding; docs/physics.md)" if above else ""))
+    return {"per_series": numbers, "holds": bool(holds_all)}, lines
+
+
+def _friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+    key = "contact.friction_mu"
+    series = _series(rows, key)
+    figures: list[str] = []
+    lines: list[str] = []
+    numbers: dict[str, Any] = {}
+    if not series:
+        return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
+
+    mu_all = np.unique(np.concatenate([s.x for s in series]))
+    fig, ax = _figure()
+    grid = np.linspace(mu_all.min(), mu_all.max(), 200)
+    ax[0, 0].plot(grid, arccot_deg(grid), "b-", lw=2, label="arccot(mu)")
+    for s in series:
+        ax[0, 0].plot(s.x, s.theta_deg, "o--", ms=4, label=s.label)
+    ax[0, 0].set(xlabel="friction coefficient mu", ylabel="take-off angle theta_h (deg)",
+                 title="Take-off angle against friction (cf. paper Fig. 4)")
+    ax[0, 0].legend(fontsize=7)
+    figures += _save(fig, folder, f"{part.name}_theta_vs_mu")
+
+    fig, ax = _figure()
+    for s in series:
+        ax[0, 0].plot(s.x, s.v_h, "o-", ms=4, label=s.label)
+    ax[0, 0].set(xlabel="friction coefficient mu", ylabel="take-off speed v_h (m/s)",
+                 title="Take-off speed against friction (cf. paper Fig. 5)")
+    ax[0, 0].legend(fontsize=7)
+    figures += _save(fig, folder, f"{part.name}_vh_vs_mu")
+
+    rocks = [s for s in series if s.size_cm is not None]
+    sizes = sorted({s.size_cm for s in rocks})
+    if len(sizes) >= 2:
+        picks = mu_all[np.unique(np.linspace(0, len(mu_all) - 1, min(7, len(mu_all))).round().astype(int))]
+        fig, ax = _figure()
+        for mu in picks:
+            pts = sorted((s.size_cm, float(s.v_h[np.flatnonzero(np.isclose(s.x, mu))[0]]))
+                         for s in rocks if np.isclose(s.x, mu).any())
+            ax[0, 0].plot(*zip(*pts), "o-", ms=4, label=f"mu = {mu:g}")
+        ax[0, 0].set(xlabel="rock size, bin middle (cm)", ylabel="take-off speed v_h (m/s)",
+                     title="Take-off speed against rock size (cf. paper Fig. 6)")
+        ax[0, 0].legend(fontsize=7)
+        figures += _save(fig, folder, f"{part.name}_vh_vs_rock_size")
+
+    lines += [f"![theta_h against mu]({_rel(figures[0])})", "",
+              f"![v_h against mu]({_rel(figures[2])})", ""]
+    if len(figures) > 4:
+        lines += [f"![v_h against rock size]({_rel(figures[4])})", ""]
+    lines += ["| terrain | mu | theta_h (deg) | arccot mu (deg) | v_h (m/s) | take-off (s) | micro-contacts |",
+              "|---|---|---|---|---|---|---|"]
+    for s in series:
+        for i in range(len(s.x)):
+            lines.append(f"| {s.label} | {s.x[i]:g} | {s.theta_deg[i]:.2f} | {arccot_deg(s.x[i]):.2f} | "
+                         f"{s.v_h[i]:.5f} | {s.time_s[i]:.4f} | {s.micro[i]} |")
+    lines.append("")
+
+    angle, angle_lines = _angle_claim(series)
+    numbers["angle_law"] = angle
+    lines.append(f"- Angle law (paper Fig. 4: all 13 values on all six terrains agree with arccot(mu)): "
+                 f"{_verdict(angle['holds'])} on our terrains.")
+    lines += angle_lines
+
+    if len(sizes) >= 2:
+        common = [mu for mu in mu_all if all(np.isclose(s.x, mu).any() for s in rocks)]
+        across_terrains = [np.ptp([s.v_h[np.isclose(s.x, mu)][0] for s in rocks]) for mu in common]
+        across_mu = [np.ptp(s.v_h) for s in rocks]
+        size_wins = float(np.mean(across_terrains)) > float(np.mean(across_mu))
+        numbers["spread"] = {"mean_range_across_terrains_m_s": float(np.mean(across_terrains)),
+                             "mean_range_across_mu_m_s": float(np.mean(across_mu)), "holds": size_wins}
+        lines.append(f"- Rock size moves v_h more than mu does (paper Figs. 5-6): {_verdict(size_wins)}: "
+                     f"v_h ranges over the terrains by {np.mean(across_terrains):.5f} m/s on average (at fixed mu), "
+                     f"over mu by {np.mean(across_mu):.5f} m/s (on a fixed terrain).")
+    if len(sizes) >= 3:
+        by_size = sorted(rocks, key=lambda s: s.size_cm)
+        monotonic = [float(mu) for mu in mu_all
+                     if all(np.isclose(s.x, mu).any() for s in by_size)
+                     and strictly_monotonic([s.v_h[np.isclose(s.x, mu)][0] for s in by_size])]
+        numbers["monotonic_in_size_at_mu"] = monotonic
+        lines.append(f"- No monotonic relation between v_h and rock size (paper §2.2): "
+                     f"{_verdict(not monotonic)}: v_h is monotonic in rock size at "
+                     f"{len(monotonic)} of {len(mu_all)} friction values"
+                     + (f" (mu = {', '.join(f'{m:g}' for m in monotonic)})." if monotonic else "."))
+    trends = {s.label: {"rho_time_mu": spearman(s.x, s.time_s), "rho_vh_mu": spearman(s.x, s.v_h),
+                        "vh_relative_range": float(np.ptp(s.v_h) / s.v_h.mean())} for s in series}
+    numbers["trends"] = trends
+    ranked = [t for t in trends.values() if math.isfinite(t["rho_time_mu"])]
+    falls = [t for t in ranked if t["rho_time_mu"] < 0]
+    lines.append(f"- Take-off time falls with mu (paper §3.1.4): {_verdict(len(falls) == len(ranked) if ranked else None)}"
+                 f" on {len(falls)} of {len(ranked)} terrains with a rank trend (Spearman rho of time against mu: "
+                 + ", ".join(f"{lbl} {_fmt(t['rho_time_mu'], 2)}" for lbl, t in trends.items()) + ").")
+    lines.append("- v_h against mu (paper §3.1.4: a small change whose trend depends on the terrain): "
+                 + ", ".join(f"{lbl}: {_trend(t['rho_vh_mu'])} "
+                             f"({100 * t['vh_relative_range']:.1f}% range)" for lbl, t in trends.items()) + ".")
+    numbers["runs_ok"] = len(rows)
+    return PartReport(numbers, figures, lines)
+
+
+def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+    by_terrain: dict[str, list[dict]] = {}
+    for r in rows:
+        by_terrain.setdefault(r["terrain"], []).append(r)
+    order = sorted(by_terrain, key=lambda p: (rock_size_cm(by_terrain[p][0]["config"]) or 0.0, p))
+    if not order:
+        return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
+    mu = float(rows[0]["config"]["contact.friction_mu"])
+    labels = [terrain_label(p) for p in order]
+    v = [np.array([r["v_h_m_s"] for r in by_terrain[p]]) for p in order]
+    th = [np.degrees([r["theta_h_rad"] for r in by_terrain[p]]) for p in order]
+    table = [group_stats(lbl, vals) for lbl, vals in zip(labels, v)]
+    angles = [group_stats(lbl, vals) for lbl, vals in zip(labels, th)]
+    figures: list[str] = []
+
+    fig, ax = _figure()
+    ax[0, 0].boxplot(v, whis=TUKEY_K, tick_labels=labels)
+    ax[0, 0].set(xlabel="terrain", ylabel="take-off speed v_h (m/s)",
+                 title=f"Take-off speed over random positions, mu = {mu:g} (cf. paper Fig. 7)")
+    figures += _save(fig, folder, f"{part.name}_vh_box")
+    fig, ax = _figure()
+    ax[0, 0].boxplot(th, whis=TUKEY_K, tick_labels=labels)
+    ax[0, 0].axhline(arccot_deg(mu), color="b", lw=1.5, label=f"arccot({mu:g}) = {arccot_deg(mu):.2f} deg")
+    ax[0, 0].set(xlabel="terrain", ylabel="take-off angle theta_h (deg)",
+                 title="Take-off angle over random positions (cf. paper Fig. 8)")
+    ax[0, 0].legend(fontsize=8)
+    figures += _save(fig, folder, f"{part.name}_theta_box")
+
+    ours = one_way_anova(v) if len(v) >= 2 else None
+    ours_summary = anova_from_summary([t.mean for t in table], [t.std for t in table], [t.n for t in table]) \
+        if ours is not None and all(t.n > 1 for t in table) else None
+    paper_keys = [p for p in order if p in PAPER_TABLE2]
+    paper = anova_from_summary([PAPER_TABLE2[p][0] for p in PAPER_TABLE2], [PAPER_TABLE2[p][1] for p in PAPER_TABLE2],
+                               [PAPER_N] * len(PAPER_TABLE2))
+
+    lines = [f"![v_h box plots]({_rel(figures[0])})", "", f"![theta_h box plots]({_rel(figures[2])})", "",
+             f"Table 2, ours beside the paper's (v_h in m/s; range without outliers: Tukey's {TUKEY_K:g} IQR fences):", "",
+             "| terrain | n | mean | std | range | outliers | paper mean | paper std | paper range |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for p, t in zip(order, table):
+        ref = PAPER_TABLE2.get(p)
+        ref_cells = " | ".join(f"{x:.4f}" for x in ref) if ref else "- | - | -"
+        lines.append(f"| {t.label} | {t.n} | {t.mean:.4f} | {_fmt(t.std)} | {t.range_without_outliers:.4f} | "
+                     f"{t.outliers} | {ref_cells} |")
+    lines += ["", "One-way ANOVA of v_h across the terrains:", "",
+              "| | Q | b | SS_b | SS_w | F | df | p | eta^2 |", "|---|---|---|---|---|---|---|---|---|"]
+
+    def anova_row(name: str, a: Anova | None) -> str:
+        if a is None:
+            return f"| {name} | n/a |||||||"
+        return (f"| {name} | {a.groups} | {a.n_total} | {a.ss_b:.4g} | {a.ss_w:.4g} | {_fmt(a.f, 2)} | "
+                f"({a.df_b}, {a.df_w}) | {a.p:.3g} | {_fmt(a.eta2, 3)} |")
+
+    lines += [anova_row("ours (scipy.stats.f_oneway)", ours),
+              anova_row("ours from our Table 2 (eqs. 22-28)", ours_summary),
+              anova_row("paper's Table 2 through eqs. 22-28", paper),
+              f"| paper as printed | 6 | 600 | {PAPER_ANOVA['ss_b']} | {PAPER_ANOVA['ss_w']} | {PAPER_ANOVA['f']:.2f} | "
+              f"(5, 594) | {PAPER_ANOVA['p']:.3g} | {PAPER_ANOVA['eta2']} |", ""]
+
+    target = arccot_deg(mu)
+    lines += [f"Take-off angle against arccot({mu:g}) = {target:.2f} deg:", "",
+              "| terrain | mean theta_h (deg) | std | within 2 deg |", "|---|---|---|---|"]
+    within = []
+    for a, vals in zip(angles, th):
+        frac = float(np.mean(np.abs(vals - target) <= ANGLE_TOL_DEG))
+        within.append(frac)
+        lines.append(f"| {a.label} | {a.mean:.2f} | {_fmt(a.std, 2)} | {100 * frac:.0f}% |")
+    lines.append("")
+
+    numbers: dict[str, Any] = {
+        "mu": mu, "table2": [asdict(t) for t in table], "theta_deg": [asdict(a) for a in angles],
+        "anova": None if ours is None else asdict(ours),
+        "anova_from_summary": None if ours_summary is None else asdict(ours_summary),
+        "paper_anova_recomputed": asdict(paper), "paper_anova_printed": PAPER_ANOVA}
+    claims: dict[str, bool | None] = {}
+    mean_ok = [abs(a.mean - target) <= ANGLE_TOL_DEG for a in angles]
+    claims["angle_law"] = all(mean_ok)
+    lines.append(f"- theta_h ~ arccot({mu:g}) on every terrain (paper Fig. 8): {_verdict(claims['angle_law'])}: "
+                 f"the mean angle is within {ANGLE_TOL_DEG:g} deg of {target:.2f} deg on {sum(mean_ok)} of "
+                 f"{len(angles)} terrains; {100 * float(np.mean(within)):.0f}% of all take-offs are.")
+    significant = None if ours is None or not math.isfinite(ours.p) else ours.p < SIGNIFICANCE
+    claims["significant"] = significant
+    lines.append(f"- The terrains' mean v_h differ significantly (paper: F = 31.10, p = 3.51e-28): "
+                 f"{_verdict(significant)}" + ("" if ours is None else f": F = {_fmt(ours.f, 2)}, p = {ours.p:.3g}."))
+    minority = None if ours is None or not math.isfinite(ours.eta2) else ours.eta2 < 0.5
+    claims["positions_dominate"] = minority
+    lines.append(f"- Rock size explains a minority of the v_h variance and the take-off position the rest "
+                 f"(paper: eta^2 = 0.208): {_verdict(minority)}" + ("" if ours is None else f": eta^2 = {_fmt(ours.eta2, 3)}."))
+    if len(table) >= 2:
+        spread = max(t.mean for t in table) - min(t.mean for t in table)
+        narrowest = min(t.range_without_outliers for t in table)
+        claims["means_closer_than_ranges"] = spread < narrowest
+        lines.append(f"- The spread of the terrain means is smaller than every terrain's range without outliers "
+                     f"(paper: 0.0124 < 0.0285 m/s): {_verdict(spread < narrowest)}: {spread:.4f} against "
+                     f"{narrowest:.4f} m/s.")
+    rocks = [(rock_size_cm(by_terrain[p][0]["config"]), t.mean) for p, t in zip(order, table)
+             if rock_size_cm(by_terrain[p][0]["config"]) is not None]
+    if len(rocks) >= 3:
+        mono = strictly_monotonic([m for _, m in sorted(rocks)])
+        claims["no_monotonic_size_relation"] = not mono
+        lines.append(f"- No monotonic relation between mean v_h and rock size (paper §2.2): {_verdict(not mono)}: "
+                     f"Spearman rho of mean v_h against size = {_fmt(spearman(*zip(*sorted(rocks))), 2)}.")
+    if ours is not None and math.isfinite(ours.eta2) and len(table) >= 2:
+        spread = max(t.mean for t in table) - min(t.mean for t in table)
+        lines.append(f"- Why eta^2 comes out as it does: it is the between-terrain share of the variance; our "
+                     f"terrain means span {spread:.4f} m/s (paper 0.0124) against a pooled within-terrain "
+                     f"standard deviation of {math.sqrt(ours.ms_w):.4f} m/s (paper {math.sqrt(PAPER_ANOVA['ms_w']):.4f}), "
+                     f"the spread that the take-off position makes on one terrain.")
+    if paper_keys and len(paper_keys) < len(PAPER_TABLE2):
+        lines.append(f"- Only {len(paper_keys)} of the paper's six terrains are in this part.")
+    numbers["claims"] = claims
+    numbers["runs_ok"] = len(rows)
+    return PartReport(numbers, figures, lines)
+
+
+_SWEEP_TITLES = {
+    "brake.t_c_s": ("brake duration t_c (s)", "paper §3.1.1"),
+    "brake.beta_rad_s2": ("brake deceleration beta (rad/s^2)", "paper §3.1.2"),
+    "contact.youngs_modulus_pa": ("Young's modulus E (Pa)", "paper §3.1.3"),
+    "contact.friction_mu": ("friction coefficient mu", "paper §3.1.4"),
+}
+
+
+def _sweep(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+    key = next(iter(part.grid))
+    series = _series(rows, key)
+    if not series:
+        return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
+    xlabel, where = _SWEEP_TITLES.get(key, (key, "sweep"))
+    fits = {s.label: proportional_fit(s.x, s.v_h) for s in series}
+    fig, ax = _figure(2, 2, size=(10.0, 7.0))
+    panels = ((ax[0, 0], "v_h", "take-off speed v_h (m/s)"), (ax[0, 1], "theta_deg", "take-off angle theta_h (deg)"),
+              (ax[1, 0], "time_s", "take-off time (s)"), (ax[1, 1], "micro", "micro-contacts"))
+    xs = np.concatenate([s.x for s in series])
+    log_x = xs.min() > 0 and xs.max() / xs.min() >= 20
+    for a, attr, ylabel in panels:
+        for s in series:
+            a.plot(s.x, getattr(s, attr), "o-", ms=4, label=s.label)
+        a.set(xlabel=xlabel, ylabel=ylabel)
+        a.ticklabel_format(axis="y", useOffset=False)
+        if log_x:
+            a.set_xscale("log")
+    if part.fit == "proportional":
+        line = np.linspace(0.0, xs.max(), 50)
+        for s in series:
+            k, r2 = fits[s.label]
+            ax[0, 0].plot(line, k * line, ":", color="grey")
+            ax[0, 0].annotate(f"k = {k:.3e}, R^2 = {r2:.4f}", (line[-1], k * line[-1]), fontsize=7, ha="right")
+    if key == "brake.t_c_s":
+        ax[1, 0].plot(np.sort(xs), np.sort(xs), "k--", lw=1, label="t = t_c (brake ends)")
+    if key == "contact.friction_mu":
+        grid = np.linspace(xs.min(), xs.max(), 100)
+        ax[0, 1].plot(grid, arccot_deg(grid), "b-", lw=2, label="arccot(mu)")
+    for a, _, _ in panels:
+        a.legend(fontsize=7)
+    fig.suptitle(f"Take-off against {xlabel} ({where})")
+    figures = _save(fig, folder, f"{part.name}_sweep")
+
+    lines = [f"![take-off against {key}]({_rel(figures[0])})", "",
+             f"| terrain | {key} | v_h (m/s) | theta_h (deg) | take-off (s) | micro-contacts |", "|---|---|---|---|---|---|"]
+    for s in series:
+        for i in range(len(s.x)):
+            lines.append(f"| {s.label} | {s.x[i]:g} | {s.v_h[i]:.5f} | {s.theta_deg[i]:.2f} | {s.time_s[i]:.4f} | {s.micro[i]} |")
+    lines.append("")
+    numbers: dict[str, Any] = {"key": key, "runs_ok": len(rows), "series": {}}
+    for s in series:
+        k, r2 = fits[s.label]
+        numbers["series"][s.label] = {"k": k, "r2": r2, "theta_range_deg": float(np.ptp(s.theta_deg)),
+                                      "vh_relative_range": float(np.ptp(s.v_h) / s.v_h.mean()),
+                                      "rho_time": spearman(s.x, s.time_s), "rho_vh": spearman(s.x, s.v_h),
+                                      "micro_contacts": s.micro.tolist()}
+    if part.fit == "proportional" or key == "brake.beta_rad_s2":
+        lines += ["| terrain | k (v_h = k x) | R^2 |", "|---|---|---|"]
+        lines += [f"| {lbl} | {k:.4e} | {r2:.4f} |" for lbl, (k, r2) in fits.items()]
+        lines.append("")
+    lines += _sweep_claims(key, series, numbers["series"])
+    return PartReport(numbers, figures, lines)
+
+
+def _sweep_claims(key: str, series: list[Series], per: dict[str, dict]) -> list[str]:
+    """The paper's §3.1 statement about the swept variable, checked series by series."""
+    lines = []
+    if key == "brake.t_c_s":
+        for s in series:
+            early = s.time_s < s.x
+            start = next((i for i in range(len(s.x)) if early[i:].all()), None)
+            saturated = start is not None and bool(np.all(np.abs(s.v_h[start:] / s.v_h[-1] - 1.0) <= SATURATION_REL))
+            per[s.label]["saturation_t_c_s"] = None if start is None else float(s.x[start])
+            per[s.label]["saturated"] = saturated
+            steps = int(np.count_nonzero(np.diff(s.micro)))
+            lines.append(f"- {s.label}: saturation, an early take-off before the brake ends (paper §3.1.1): "
+                         f"{_verdict(saturated)}" + (f": from t_c = {s.x[start]:g} s on the rover leaves at "
+                                                     f"{s.time_s[start]:.4f} s with v_h = {s.v_h[start]:.5f} m/s"
+                                                     if start is not None else ": the rover leaves after the brake ends at every t_c")
+                         + f"; the micro-contact count changes {steps} times along the sweep.")
+    elif key == "brake.beta_rad_s2":
+        for s in series:
+            p = per[s.label]
+            linear = p["r2"] >= LINEAR_R2
+            flat = p["theta_range_deg"] <= ANGLE_TOL_DEG
+            lines.append(f"- {s.label}: v_h close to proportional to beta (eq. 30): {_verdict(linear)} "
+                         f"(k = {p['k']:.4e} m s, R^2 = {p['r2']:.4f}); theta_h nearly constant: {_verdict(flat)} "
+                         f"(range {p['theta_range_deg']:.2f} deg).")
+    elif key == "contact.youngs_modulus_pa":
+        for s in series:
+            p = per[s.label]
+            lines.append(f"- {s.label}: E acts on v_h ({100 * p['vh_relative_range']:.1f}% range) and hardly on "
+                         f"theta_h (paper §3.1.3): {_verdict(p['theta_range_deg'] <= ANGLE_TOL_DEG)} "
+                         f"(theta_h range {p['theta_range_deg']:.2f} deg); take-off time against E: Spearman rho "
+                         f"{_fmt(p['rho_time'], 2)}, v_h against E: {_fmt(p['rho_vh'], 2)} (paper: both first fall).")
+    elif key == "contact.friction_mu":
+        angle, angle_lines = _angle_claim(series)
+        lines.append(f"- theta_h = arccot(mu) (paper §3.1.4): {_verdict(angle['holds'])}.")
+        lines += angle_lines
+        for s in series:
+            p = per[s.label]
+            falls = p["rho_time"] < 0 if math.isfinite(p["rho_time"]) else None
+            lines.append(f"- {s.label}: take-off time falls with mu: {_verdict(falls)} "
+                         f"(rho {_fmt(p['rho_time'], 2)}); v_h changes by {100 * p['vh_relative_range']:.1f}%.")
+    return lines
+
+
+def _rel(path: str) -> str:
+    """A figure's path as the report (in the output folder, beside ``figures/``) links it."""
+    return f"figures/{pathlib.Path(path).name}"
+
+
+# --- the whole study ----------------------------------------------------------------------
+
+_ANALYSES = {"friction": _friction, "positions": _positions, "sweep": _sweep}
+
+
+def analyze(study, rows: list[dict], out: pathlib.Path, outcome=None) -> dict[str, Any]:
+    """Figures into ``out/figures``, ``out/report.md`` and ``out/summary.json`` from the study's
+    rows; returns the summary (numbers, figure and report paths)."""
+    out = pathlib.Path(out)
+    folder = out / "figures"
+    reports = {}
+    for part in study.parts:
+        mine = [r for r in rows if r["part"] == part.name]
+        report = _ANALYSES[part.analysis](part, [r for r in mine if r["ok"]], folder)
+        report.numbers["runs"] = len(mine)
+        report.numbers["errors"] = {r["id"]: r["error"] for r in mine if not r["ok"]}
+        reports[part.name] = report
+    summary = {"study": study.name, "runs": len(rows), "runs_expected": len(study.runs),
+               "ok": sum(r["ok"] for r in rows), "parts": {n: r.numbers for n, r in reports.items()},
+               "figures": [f for r in reports.values() for f in r.figures]}
+    report_path = out / "report.md"
+    report_path.write_text(_markdown(study, rows, reports, outcome))
+    summary["report"] = str(report_path)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=json_default))
+    summary["summary"] = str(out / "summary.json")
+    return summary
+
+
+def json_default(value: Any) -> Any:
+    if isinstance(value, (np.integer, np.floating)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON: {type(value).__name__}")
+
+
+def _markdown(study, rows: list[dict], reports: dict[str, PartReport], outcome) -> str:
+    from . import __version__
+
+    failed = [r for r in rows if not r["ok"]]
+    lines = [f"# Study `{study.name}`", "", study.description, "",
+             f"Generated by `hop study {study.path}` (hop_sim {__version__}) on "
+             f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC from `results.sqlite`: "
+             f"{len(rows)} of {len(study.runs)} runs present, {len(rows) - len(failed)} took off, {len(failed)} failed.",
+             ""]
+    if outcome is not None and outcome.finished:
+        lines += [f"This invocation ran {outcome.finished} take-offs in {outcome.wall_time_s:.1f} s "
+                  f"({outcome.takeoffs_per_s:.2f} take-offs/s); {outcome.skipped} were already finished.", ""]
+    if failed:
+        kinds: dict[str, int] = {}
+        for r in failed:
+            kinds[(r["error"] or "").split(":")[0]] = kinds.get((r["error"] or "").split(":")[0], 0) + 1
+        lines += ["Failed runs by error: " + ", ".join(f"{k} ({n})" for k, n in kinds.items()) +
+                  " (their rows hold the messages; `results.csv`).", ""]
+    lines += ["Rules used below:", ""] + [f"- {rule}" for rule in RULES] + [""]
+    lines += ["Our terrains are drawn at random from the paper's recipe (§2.1), not the paper's own, and our "
+              "contact model is that of `docs/physics.md`: numbers are expected to differ; the conclusions are "
+              "what is compared.", ""]
+    for part in study.parts:
+        lines += [f"## {part.name} ({part.analysis}: {', '.join(terrain_label(t) for t in part.terrains)})", ""]
+        lines += reports[part.name].lines + [""]
+    return "\n".join(lines)
+
+
+def load_rows(out: pathlib.Path, ids: Iterable[str]) -> list[dict]:
+    from .studyio import ResultStore
+
+    with ResultStore(pathlib.Path(out) / "results.sqlite") as store:
+        return store.rows(ids)

@@ -1,0 +1,644 @@
+"""Studies: many take-offs, defined in YAML, run in parallel on Dask, stored in SQLite (SPEC §5).
+
+A study is the paper's §2.2 / §3.1 experiment, or a variant of it: a set of *parts*, each a
+cartesian product of terrains x terrain seeds x take-off positions x a grid of config values,
+on top of one base configuration. Every run is one take-off (``follow="takeoff"``) built by
+``scenario.build``, the same path as ``hop takeoff`` and the simulator node.
+
+Study file schema (YAML; every key but ``name`` and ``parts`` optional)::
+
+    name: paper                    # [A-Za-z0-9_-]+; names the default output folder out/<name>
+    description: free text         # copied into the report
+    config: ../takeoff.yaml        # a ROS 2 parameter file, relative to the study file
+    base: {contact.friction_mu: 0.75}   # config overrides for every run (dotted or nested keys)
+    output: out/paper              # default for --out (relative to the working directory)
+    parts:
+      - name: friction_sweep       # unique within the study, [A-Za-z0-9_-]+
+        analysis: friction         # friction | positions | sweep (default sweep), see analysis.py
+        terrains: [flat, rocks_1_2cm]   # terrain presets (terrain.PRESETS)
+        seeds: [0]                 # terrain seeds (default [0])
+        set: {brake.t_c_s: 0.05}   # overrides for this part, on top of base
+        grid:                      # every combination of these values is a run
+          contact.friction_mu: [0.15, 0.25]
+        positions: {random: 100, seed: 1, margin_m: 0.25}   # or [[x, y], [x, y, yaw], ...]
+        fit: proportional          # sweep only: fit v_h = k x through the origin (eq. 30)
+
+``positions`` omitted: the configured start (``start.x_m``, ``start.y_m``, ``start.yaw_rad``;
+by default the terrain origin, as in the paper). ``random``: ``N`` positions uniform on the
+terrain square less ``margin_m`` (default 0.25 m; at least the rover's hull radius, so the rover
+fits) from each edge, at the configured yaw, drawn from ``numpy.random.default_rng`` seeded with
+``(seed, terrain seed, crc32(preset))``: each terrain gets its own positions, as in the paper,
+the same ones whatever the grid value, so a grid is paired across positions. ``terrain.preset``
+and ``terrain.seed`` come only from ``terrains`` / ``seeds``; ``start.x_m`` / ``start.y_m`` not from
+``grid``, nor from ``set`` / ``base`` when ``positions`` is given.
+
+A study file is not a ROS 2 parameter file: its parts are a list of mappings, which ROS
+parameters cannot express; its ``base`` and ``set`` hold ordinary config keys.
+
+Validation (``load_study``) happens before any run: unknown keys in the file or in the config,
+wrong types and out-of-range values (each distinct config is built with the flat terrain, which
+checks every key but the rock field's; the rock field's spec is checked on its own), an empty
+grid, an unknown preset, a position off the terrain. Errors are ``StudyError``, one line
+naming the file and where in it. ``prepare_output`` checks that the output folder is writable.
+
+Each run has an id, the first 16 hex digits of the SHA-256 of the canonical JSON of its inputs
+(its part's name and its full merged configuration, which holds the terrain preset and seed and
+the start position). Results are rows in ``<out>/results.sqlite`` (``studyio``), committed as each
+run arrives; a rerun runs only the ids not yet there, so an interrupted study loses nothing
+finished. A run that fails (an integration error, a rover that does not settle) is a row with
+``ok = 0`` and the error: finished, and not run again.
+
+Starting states: on flat ground the rover rests sunk by m g / (c_l A) (``Scenario.resting_state``,
+exact there, as ``hop takeoff`` does); on rocks it is first settled at rest where it is placed
+(``terrain.settled_state``). Each worker builds a terrain once and keeps it for the runs that
+follow (building the 1-2 cm field takes seconds), and keeps settled states by everything
+settling depends on (the configuration less the brake), so a sweep over the brake settles
+each position once.
+
+Execution: a ``distributed.LocalCluster`` of worker processes on 127.0.0.1 (one thread each,
+no dashboard), or an existing Dask scheduler by address; the workers there must import
+``hop_sim`` (the same environment).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import itertools
+import json
+import logging
+import math
+import os
+import pathlib
+import re
+import socket
+import sys
+import time
+import zlib
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import config, scenario, terrain
+from .simulate import HopSimulation
+
+ANALYSES = ("friction", "positions", "sweep")
+FITS = ("none", "proportional")
+DEFAULT_MARGIN_M = 0.25
+#: Scheduler options for a LocalCluster: no dashboard, its HTTP routes on a free loopback port.
+LOOPBACK_HTTP = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
+#: How long to try to reach a scheduler given by address before giving up (s).
+SCHEDULER_TIMEOUT_S = 10.0
+_NAME = re.compile(r"^[A-Za-z0-9_-]+$")
+_TOP_KEYS = {"name", "description", "config", "base", "output", "parts"}
+_PART_KEYS = {"name", "analysis", "terrains", "seeds", "set", "grid", "positions", "fit"}
+_POSITION_KEYS = {"random", "seed", "margin_m"}
+# Keys a study sets through its own fields; in base / set / grid they would be ambiguous.
+_TERRAIN_KEYS = ("terrain.preset", "terrain.seed")
+_POSITION_CONFIG_KEYS = ("start.x_m", "start.y_m")
+
+
+class StudyError(ValueError):
+    """A bad study file or output folder; the message is one line."""
+
+
+@dataclass(frozen=True)
+class Positions:
+    """Where a part's take-offs start: ``points`` (x, y and yaw, None for the configured yaw),
+    or ``random`` positions, or neither (the configured start)."""
+
+    points: tuple[tuple[float, float, float | None], ...] = ()
+    random: int = 0
+    seed: int = 0
+    margin_m: float = DEFAULT_MARGIN_M
+
+    def draw(self, size_m: float, terrain_seed: int, preset: str) -> list[dict[str, float]]:
+        """The start overrides of each position on a terrain of side ``size_m``."""
+        if self.random:
+            half = 0.5 * size_m - self.margin_m
+            rng = np.random.default_rng([self.seed, terrain_seed, zlib.crc32(preset.encode())])
+            return [{"start.x_m": float(x), "start.y_m": float(y)} for x, y in rng.uniform(-half, half, (self.random, 2))]
+        if self.points:
+            return [{"start.x_m": x, "start.y_m": y, **({} if yaw is None else {"start.yaw_rad": yaw})}
+                    for x, y, yaw in self.points]
+        return [{}]
+
+
+@dataclass(frozen=True)
+class Part:
+    name: str
+    analysis: str
+    terrains: tuple[str, ...]
+    seeds: tuple[int, ...]
+    overrides: dict[str, Any]
+    grid: dict[str, tuple[Any, ...]]
+    positions: Positions
+    fit: str = "none"
+
+
+@dataclass(frozen=True)
+class Run:
+    """One take-off of a study: its inputs. ``overrides`` are the keys the study sets (base,
+    part, grid point, terrain, position); ``config`` is the full merged configuration."""
+
+    id: str
+    part: str
+    index: int
+    terrain: str
+    terrain_seed: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    overrides: dict[str, Any]
+    config: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    description: str
+    path: pathlib.Path
+    base: dict[str, Any]
+    parts: tuple[Part, ...]
+    output: pathlib.Path
+    runs: tuple[Run, ...] = field(repr=False)
+    text: str = field(repr=False, default="")
+
+    @property
+    def varied_keys(self) -> list[str]:
+        """Config keys the study sets anywhere, in first-seen order (the CSV's input columns)."""
+        own = {*_TERRAIN_KEYS, *_POSITION_CONFIG_KEYS, "start.yaw_rad"}
+        keys: dict[str, None] = {}
+        for run in self.runs:
+            keys.update(dict.fromkeys(k for k in run.overrides if k not in own))
+        return list(keys)
+
+
+# --- loading and validation -------------------------------------------------------------
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _number(where: str, value: Any, *, integer: bool = False, minimum: float | None = None) -> float | int:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and integer:
+        ok = float(value) == int(value)
+    if ok and minimum is not None:
+        ok = value >= minimum
+    if not ok:
+        kind = "an integer" if integer else "a finite number"
+        raise StudyError(f"{where} = {value!r}: must be {kind}" + (f" >= {minimum:g}" if minimum is not None else ""))
+    return int(value) if integer else float(value)
+
+
+def _mapping(where: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise StudyError(f"{where}: must be a mapping of config keys to values")
+    return _flatten(value)
+
+
+def _unknown(where: str, given: Mapping[str, Any], allowed: set[str]) -> None:
+    extra = sorted(set(given) - allowed)
+    if extra:
+        raise StudyError(f"{where}: unknown key {extra[0]!r} (allowed: {', '.join(sorted(allowed))})")
+
+
+def _positions(where: str, value: Any) -> Positions:
+    if value is None:
+        return Positions()
+    if isinstance(value, Mapping):
+        _unknown(where, value, _POSITION_KEYS)
+        if "random" not in value:
+            raise StudyError(f"{where}: needs 'random: N' (or give a list of [x, y] points)")
+        return Positions(random=_number(f"{where}.random", value["random"], integer=True, minimum=1),
+                         seed=_number(f"{where}.seed", value.get("seed", 0), integer=True, minimum=0),
+                         margin_m=_number(f"{where}.margin_m", value.get("margin_m", DEFAULT_MARGIN_M), minimum=0))
+    if isinstance(value, list) and value:
+        points = []
+        for i, p in enumerate(value):
+            if not (isinstance(p, list) and len(p) in (2, 3)):
+                raise StudyError(f"{where}[{i}] = {p!r}: must be [x, y] or [x, y, yaw] (m, m, rad)")
+            xs = [_number(f"{where}[{i}]", c) for c in p]
+            points.append((xs[0], xs[1], xs[2] if len(xs) == 3 else None))
+        return Positions(points=tuple(points))
+    raise StudyError(f"{where}: must be {{random: N, seed: S, margin_m: M}} or a non-empty list of [x, y] points")
+
+
+def _part(where: str, raw: Any, names: set[str]) -> Part:
+    if not isinstance(raw, Mapping):
+        raise StudyError(f"{where}: must be a mapping")
+    _unknown(where, raw, _PART_KEYS)
+    name = raw.get("name")
+    if not (isinstance(name, str) and _NAME.match(name)):
+        raise StudyError(f"{where}.name = {name!r}: must be a name of letters, digits, '_' or '-'")
+    if name in names:
+        raise StudyError(f"{where}.name = {name!r}: another part has this name")
+    where = f"{where} ({name})"
+    analysis = raw.get("analysis", "sweep")
+    if analysis not in ANALYSES:
+        raise StudyError(f"{where}.analysis = {analysis!r}: must be one of {', '.join(ANALYSES)}")
+    terrains = raw.get("terrains")
+    if not (isinstance(terrains, list) and terrains):
+        raise StudyError(f"{where}.terrains: must be a non-empty list of presets ({', '.join(terrain.PRESETS)})")
+    for preset in terrains:
+        if preset not in terrain.PRESETS:
+            raise StudyError(f"{where}.terrains: unknown preset {preset!r} (available: {', '.join(terrain.PRESETS)})")
+    seeds = raw.get("seeds", [0])
+    if not (isinstance(seeds, list) and seeds):
+        raise StudyError(f"{where}.seeds: must be a non-empty list of integers >= 0")
+    seeds = [_number(f"{where}.seeds", s, integer=True, minimum=0) for s in seeds]
+    overrides = _mapping(f"{where}.set", raw.get("set"))
+    grid_raw = raw.get("grid")
+    grid: dict[str, tuple[Any, ...]] = {}
+    if "grid" in raw:
+        if not (isinstance(grid_raw, Mapping) and grid_raw):
+            raise StudyError(f"{where}.grid: empty; give at least one config key with a list of values")
+        for key, values in grid_raw.items():
+            if not (isinstance(values, list) and values):
+                raise StudyError(f"{where}.grid.{key}: empty; must be a non-empty list of values")
+            if len(set(map(repr, values))) != len(values):
+                raise StudyError(f"{where}.grid.{key}: repeats a value")
+            grid[str(key)] = tuple(values)
+    positions = _positions(f"{where}.positions", raw.get("positions"))
+    fit = raw.get("fit", "none")
+    if fit not in FITS:
+        raise StudyError(f"{where}.fit = {fit!r}: must be one of {', '.join(FITS)}")
+    if fit != "none" and analysis != "sweep":
+        raise StudyError(f"{where}.fit: only for analysis: sweep")
+    for key in _TERRAIN_KEYS:
+        if key in overrides or key in grid:
+            raise StudyError(f"{where}: {key} is set by terrains / seeds, not by set or grid")
+    for key in _POSITION_CONFIG_KEYS:
+        if key in grid or (key in overrides and "positions" in raw):
+            raise StudyError(f"{where}: {key} is set by positions")
+    if analysis == "sweep" and len(grid) != 1:
+        raise StudyError(f"{where}: analysis: sweep needs a grid of exactly one config key")
+    if analysis == "friction" and list(grid) != ["contact.friction_mu"]:
+        raise StudyError(f"{where}: analysis: friction needs a grid of contact.friction_mu alone")
+    if analysis == "positions":
+        if grid:
+            raise StudyError(f"{where}: analysis: positions takes no grid (one configuration, many positions)")
+        if not positions.random:
+            raise StudyError(f"{where}: analysis: positions needs positions: {{random: N, ...}}")
+    return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit)
+
+
+def run_id(part: str, cfg: Mapping[str, Any]) -> str:
+    """The id of a run: its inputs, hashed (see the module docstring)."""
+    text = json.dumps({"part": part, "config": dict(cfg)}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _check_rock_field(where: str, cfg: Mapping[str, Any]) -> None:
+    """The rock field's spec (cheap: no rocks are drawn), as ``terrain.make_terrain`` builds it."""
+    bin_m = terrain.PRESETS[cfg["terrain.preset"]]
+    if bin_m is None:
+        return
+    shapes = tuple(name.strip() for name in cfg["terrain.shapes"].split(","))
+    try:
+        terrain.RockFieldSpec(d_min_m=cfg["terrain.d_min_m"] or bin_m[0], d_max_m=cfg["terrain.d_max_m"] or bin_m[1],
+                              alpha=cfg["terrain.alpha"], size_m=cfg["terrain.size_m"],
+                              embed_fraction=cfg["terrain.embed_fraction"], shapes=shapes, name=cfg["terrain.preset"])
+    except ValueError as exc:
+        raise StudyError(f"{where}: {str(exc).splitlines()[0]}") from None
+
+
+def load_study(path: str | pathlib.Path) -> Study:
+    """Read and validate a study file and expand it into its runs; ``StudyError`` if bad."""
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text()
+        document = yaml.safe_load(text)
+    except OSError as exc:
+        raise StudyError(f"{path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise StudyError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(document, Mapping):
+        raise StudyError(f"{path}: expected a mapping with name and parts at the top")
+    _unknown(str(path), document, _TOP_KEYS)
+    name = document.get("name")
+    if not (isinstance(name, str) and _NAME.match(name)):
+        raise StudyError(f"{path}: name = {name!r}: must be a name of letters, digits, '_' or '-'")
+    description = document.get("description", "")
+    if not isinstance(description, str):
+        raise StudyError(f"{path}: description: must be text")
+    output = document.get("output", f"out/{name}")
+    if not isinstance(output, str) or not output:
+        raise StudyError(f"{path}: output = {output!r}: must be a folder path")
+    file_layer: dict[str, Any] = {}
+    if document.get("config") is not None:
+        if not isinstance(document["config"], str):
+            raise StudyError(f"{path}: config: must be the path of a ROS 2 parameter file")
+        try:
+            file_layer = config.parameters_from_file(path.parent / document["config"])
+        except config.ConfigError as exc:
+            raise StudyError(f"{path}: config: {exc}") from None
+    base = _mapping(f"{path}: base", document.get("base"))
+    for key in _TERRAIN_KEYS:
+        if key in base:
+            raise StudyError(f"{path}: base: {key} is set by each part's terrains / seeds")
+    raw_parts = document.get("parts")
+    if not (isinstance(raw_parts, list) and raw_parts):
+        raise StudyError(f"{path}: parts: must be a non-empty list")
+    parts: list[Part] = []
+    for i, raw in enumerate(raw_parts):
+        parts.append(_part(f"{path}: parts[{i}]", raw, {p.name for p in parts}))
+    study = Study(name=name, description=description.strip(), path=path, base=base, parts=tuple(parts),
+                  output=pathlib.Path(output), runs=(), text=text)
+    runs = tuple(_expand(study, file_layer))
+    seen: dict[str, Run] = {}
+    for run in runs:
+        if run.id in seen:
+            raise StudyError(f"{path}: parts ({run.part}): run {run.index} has the same inputs as run "
+                             f"{seen[run.id].index} (a repeated grid value or position)")
+        seen[run.id] = run
+    return dataclasses.replace(study, runs=runs)
+
+
+def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
+    """Every run of the study, validated, in part, terrain, seed, position, grid order."""
+    checked: dict[str, float] = {}   # validated non-terrain configs -> the rover's hull radius
+    for i, part in enumerate(study.parts):
+        where = f"{study.path}: parts[{i}] ({part.name})"
+        layer = {**study.base, **part.overrides}
+        points = itertools.product(*part.grid.values())
+        grid_points = [dict(zip(part.grid, values)) for values in points]
+        index = 0
+        for preset, seed in itertools.product(part.terrains, part.seeds):
+            try:
+                terrain_cfg = config.merge(file_layer, layer, {"terrain.preset": preset, "terrain.seed": seed})
+            except config.ConfigError as exc:
+                raise StudyError(f"{where}: {exc}") from None
+            _check_rock_field(where, terrain_cfg)
+            for start in part.positions.draw(terrain_cfg["terrain.size_m"], seed, preset):
+                for point in grid_points:
+                    overrides = {**layer, **point, "terrain.preset": preset, "terrain.seed": seed, **start}
+                    try:
+                        cfg = config.merge(file_layer, overrides)
+                    except config.ConfigError as exc:
+                        raise StudyError(f"{where}: {exc}") from None
+                    radius = _validate(where, cfg, checked)
+                    _check_position(where, cfg, radius, part.positions)
+                    yield Run(id=run_id(part.name, cfg), part=part.name, index=index, terrain=preset,
+                              terrain_seed=seed, x_m=cfg["start.x_m"], y_m=cfg["start.y_m"],
+                              yaw_rad=cfg["start.yaw_rad"], overrides=overrides, config=cfg)
+                    index += 1
+
+
+def _validate(where: str, cfg: dict[str, Any], checked: dict[str, float]) -> float:
+    """Build ``cfg`` on flat ground (every key's checks but the rock field's, which
+    ``_check_rock_field`` covers); returns the rover's hull radius."""
+    flat = {**cfg, "terrain.preset": "flat", "terrain.seed": 0, "start.x_m": 0.0, "start.y_m": 0.0}
+    key = json.dumps(flat, sort_keys=True)
+    if key not in checked:
+        try:
+            checked[key] = scenario.build(flat).simulation.hull_radius_m
+        except config.ConfigError as exc:
+            raise StudyError(f"{where}: {exc}") from None
+    return checked[key]
+
+
+def _check_position(where: str, cfg: dict[str, Any], radius: float, positions: Positions) -> None:
+    if positions.random and positions.margin_m < radius:
+        raise StudyError(f"{where}.positions.margin_m = {positions.margin_m:g}: must be at least the rover's "
+                         f"hull radius {radius:.3f} m, so that the rover fits on the terrain")
+    if terrain.PRESETS[cfg["terrain.preset"]] is None:
+        return
+    limit = 0.5 * cfg["terrain.size_m"] - radius
+    for key in ("start.x_m", "start.y_m"):
+        if abs(cfg[key]) > limit:
+            raise StudyError(f"{where}: {key} = {cfg[key]:g}: off the terrain; the rover fits for |{key}| <= {limit:.3f}")
+    if positions.random and 0.5 * cfg["terrain.size_m"] - positions.margin_m <= 0:
+        raise StudyError(f"{where}.positions.margin_m = {positions.margin_m:g}: leaves no room on the "
+                         f"{cfg['terrain.size_m']:g} m terrain")
+
+
+def prepare_output(out: str | pathlib.Path) -> pathlib.Path:
+    """Create the output folder and prove it writable (a probe file), or ``StudyError``."""
+    out = pathlib.Path(out)
+    probe = out / f".write-probe-{os.getpid()}"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise StudyError(f"--out {out}: output folder not writable ({exc.strerror or exc})") from None
+    return out
+
+
+# --- one run, in a worker -----------------------------------------------------------------
+
+# Per worker process: terrains by their config keys, settled start states by everything settling
+# depends on. Bounded so that a study over many seeds does not hold every terrain at once.
+_TERRAINS: OrderedDict[str, Any] = OrderedDict()
+_SETTLED: OrderedDict[str, np.ndarray] = OrderedDict()
+_MAX_TERRAINS = 8
+_MAX_SETTLED = 512
+
+
+def _cached(cache: OrderedDict, key: str, limit: int, make: Callable[[], Any]) -> Any:
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    value = cache[key] = make()
+    while len(cache) > limit:
+        cache.popitem(last=False)
+    return value
+
+
+def _scenario(cfg: dict[str, Any]) -> scenario.Scenario:
+    """``scenario.build(cfg)`` with the worker's copy of the terrain: everything else is built
+    for a flat ground, then the simulation is made again with the cached terrain."""
+    terrain_key = json.dumps({k: v for k, v in cfg.items() if k.startswith("terrain.")}, sort_keys=True)
+    ground = _cached(_TERRAINS, terrain_key, _MAX_TERRAINS, lambda: scenario.terrain_from_config(cfg))
+    flat = scenario.build({**cfg, "terrain.preset": "flat"})
+    sim = flat.simulation
+    simulation = HopSimulation(sim.model, sim.contact, ground, sim.gravity, sim.integrator, sim.hop)
+    return dataclasses.replace(flat, config=cfg, simulation=simulation)
+
+
+def _start(built: scenario.Scenario) -> np.ndarray:
+    cfg = built.config
+    if isinstance(built.simulation.terrain, terrain.FlatTerrain):
+        return built.start_state()
+    key = json.dumps({k: v for k, v in cfg.items() if not k.startswith("brake.")}, sort_keys=True)
+    state = _cached(_SETTLED, key, _MAX_SETTLED, lambda: terrain.settled_state(
+        built, cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"]))
+    return state.copy()
+
+
+def execute(run: Run) -> dict[str, Any]:
+    """Run one take-off; its outputs as a row (``studyio.OUTPUT_COLUMNS``). Never raises for a
+    bad run: a failure is a row with ``ok = False`` and the error, so the study goes on."""
+    started = time.perf_counter()
+    row: dict[str, Any] = {"ok": False, "error": None, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    settle_s = 0.0
+    try:
+        built = _scenario(run.config)
+        t0 = time.perf_counter()
+        state = _start(built)
+        settle_s = time.perf_counter() - t0
+        result = built.simulation.run(state, built.brake, t0=0.0, follow="takeoff")
+    except Exception as exc:  # noqa: BLE001 - any failure of one run is that run's result
+        row["error"] = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+    else:
+        row["rhs_evaluations"] = result.rhs_evaluations
+        to = result.takeoff
+        if to is not None:
+            row.update(v_h_m_s=to.v_h_m_s, theta_h_rad=to.theta_h_rad, takeoff_time_s=to.time_s,
+                       micro_contacts=to.micro_contacts,
+                       vx_m_s=to.velocity_m_s[0], vy_m_s=to.velocity_m_s[1], vz_m_s=to.velocity_m_s[2],
+                       takeoff_x_m=to.position_m[0], takeoff_y_m=to.position_m[1], takeoff_z_m=to.position_m[2])
+        row["ok"] = bool(result.ok and to is not None)
+        row["error"] = None if row["ok"] else (result.error or "no take-off")
+    row["settle_wall_time_s"] = settle_s
+    row["wall_time_s"] = time.perf_counter() - started
+    return row
+
+
+# --- running a study ------------------------------------------------------------------------
+
+class Progress:
+    """Count, rate and ETA on a stream: redrawn in place on a terminal (at most 5 times a
+    second), else one line per 10 % or 30 s, so that logs stay short."""
+
+    def __init__(self, total: int, stream=None, enabled: bool = True) -> None:
+        self.total, self.done, self.errors = total, 0, 0
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled and total > 0
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.start = self.last = time.monotonic()
+        self.last_decile = 0
+
+    def restart(self) -> None:
+        """Count time from now (the workers are up): the rate and ETA are those of the runs."""
+        self.start = self.last = time.monotonic()
+
+    def line(self) -> str:
+        elapsed = time.monotonic() - self.start
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        width = 30
+        bar = "#" * round(width * self.done / self.total)
+        return (f"[{bar:<{width}}] {self.done}/{self.total} ({100 * self.done / self.total:.0f}%) "
+                f"{rate:.2f} runs/s, ETA {_duration(eta)}" + (f", {self.errors} failed" if self.errors else ""))
+
+    def update(self, ok: bool) -> None:
+        self.done += 1
+        self.errors += not ok
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        decile = 10 * self.done // self.total
+        final = self.done == self.total
+        if self.tty and (final or now - self.last >= 0.2):
+            self.stream.write("\r" + self.line() + ("\n" if final else ""))
+        elif not self.tty and (final or decile > self.last_decile or now - self.last >= 30.0):
+            self.stream.write(self.line() + "\n")
+        else:
+            return
+        self.stream.flush()
+        self.last, self.last_decile = now, decile
+
+
+def _duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "--"
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m" if seconds >= 3600 else f"{seconds // 60}m{seconds % 60:02d}s"
+
+
+def default_workers() -> int:
+    return len(os.sched_getaffinity(0))
+
+
+@contextlib.contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None):
+    """A ``distributed.Client``: on ``scheduler`` (an address such as tcp://127.0.0.1:8786), or on
+    a LocalCluster of ``workers`` processes (default: one per core) that listens on 127.0.0.1
+    only, without a dashboard, and is shut down on leaving."""
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise StudyError(f"--scheduler {scheduler}: cannot reach a Dask scheduler ({str(exc).splitlines()[0]})") from None
+        with client:
+            yield client
+        return
+    # The scheduler serves its health and metrics routes over HTTP even without a dashboard, by
+    # default on port 8787: on 127.0.0.1 and a free port instead, so that two studies never clash.
+    with LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                      host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                      scheduler_kwargs=LOOPBACK_HTTP) as cluster, Client(cluster) as client:
+        yield client
+
+
+@dataclass
+class Outcome:
+    """What ``run_study`` did: runs in the study, already finished before, finished now, failed
+    (rows with ok = 0, this time), lost (no row: the worker died), and wall time."""
+
+    total: int
+    skipped: int
+    finished: int = 0
+    failed: int = 0
+    lost: int = 0
+    wall_time_s: float = 0.0
+
+    @property
+    def takeoffs_per_s(self) -> float:
+        return self.finished / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+
+def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = False) -> Outcome:
+    """Run every run of ``study`` not yet in ``out/results.sqlite``, storing each as it arrives;
+    with ``progress``, a progress bar on stderr."""
+    from distributed import as_completed
+
+    from .studyio import ResultStore
+
+    started = time.monotonic()
+    with ResultStore(out / "results.sqlite") as store:
+        store.record_study(study)
+        done = store.finished_ids()
+        todo = [run for run in study.runs if run.id not in done]
+        outcome = Outcome(total=len(study.runs), skipped=len(study.runs) - len(todo))
+        bar = Progress(len(todo), enabled=progress)
+        if todo:
+            with dask_client(workers, scheduler) as client:
+                bar.restart()
+                # Keys by run id: a scheduler shared by two copies of a study computes each run once.
+                by_key = {f"hop-run-{run.id}": run for run in todo}
+                futures = client.map(execute, todo, key=list(by_key), pure=False)
+                for future in as_completed(futures):
+                    run = by_key[future.key]
+                    try:
+                        row = future.result()
+                    except Exception:  # noqa: BLE001 - a dead worker loses this run, not the study
+                        outcome.lost += 1
+                        bar.update(False)
+                        continue
+                    store.add(study.name, run, row)
+                    outcome.finished += 1
+                    outcome.failed += not row["ok"]
+                    bar.update(bool(row["ok"]))
+    outcome.wall_time_s = time.monotonic() - started
+    return outcome

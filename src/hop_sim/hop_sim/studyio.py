@@ -1,0 +1,131 @@
+"""Study results on disk: one SQLite row per run, committed as it arrives; CSV export.
+
+``<out>/results.sqlite`` (stdlib ``sqlite3``, WAL journal, so a reader never blocks the writer
+and a killed writer leaves every committed row intact):
+
+- table ``runs``: one row per finished run, keyed by the run id (``study.run_id``). Inputs:
+  ``study``, ``part``, ``idx`` (order within the part), ``terrain`` (preset), ``terrain_seed``,
+  ``x_m``, ``y_m``, ``yaw_rad`` (start position), ``overrides`` (JSON: the keys the study set) and
+  ``config`` (JSON: the full configuration). Outputs: ``ok`` (1 when the rover took off),
+  ``error``, ``v_h_m_s``, ``theta_h_rad``, ``takeoff_time_s`` (since the brake started),
+  ``micro_contacts``, take-off velocity ``vx_m_s`` ... and position ``takeoff_x_m`` ...,
+  ``rhs_evaluations``, ``wall_time_s`` (the whole run), ``settle_wall_time_s`` (its settling),
+  ``worker`` (host:pid) and ``finished_utc``.
+- table ``studies``: the study file's text each time it was run, with the time.
+
+A run is inserted once (``INSERT OR IGNORE`` on the id): a rerun, or two writers, never repeat it.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime
+import json
+import math
+import pathlib
+import sqlite3
+from collections.abc import Iterable
+from typing import Any
+
+INPUT_COLUMNS = ("id", "study", "part", "idx", "terrain", "terrain_seed", "x_m", "y_m", "yaw_rad",
+                 "overrides", "config")
+OUTPUT_COLUMNS = ("ok", "error", "v_h_m_s", "theta_h_rad", "takeoff_time_s", "micro_contacts",
+                  "vx_m_s", "vy_m_s", "vz_m_s", "takeoff_x_m", "takeoff_y_m", "takeoff_z_m",
+                  "rhs_evaluations", "wall_time_s", "settle_wall_time_s", "worker", "finished_utc")
+#: Outputs that depend on where and when a run ran, not on its inputs.
+MACHINE_COLUMNS = ("wall_time_s", "settle_wall_time_s", "worker", "finished_utc")
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    id TEXT PRIMARY KEY, study TEXT NOT NULL, part TEXT NOT NULL, idx INTEGER NOT NULL,
+    terrain TEXT NOT NULL, terrain_seed INTEGER NOT NULL, x_m REAL, y_m REAL, yaw_rad REAL,
+    overrides TEXT NOT NULL, config TEXT NOT NULL,
+    ok INTEGER NOT NULL, error TEXT, v_h_m_s REAL, theta_h_rad REAL, takeoff_time_s REAL,
+    micro_contacts INTEGER, vx_m_s REAL, vy_m_s REAL, vz_m_s REAL,
+    takeoff_x_m REAL, takeoff_y_m REAL, takeoff_z_m REAL,
+    rhs_evaluations INTEGER, wall_time_s REAL, settle_wall_time_s REAL, worker TEXT, finished_utc TEXT
+);
+CREATE TABLE IF NOT EXISTS studies (name TEXT NOT NULL, text TEXT NOT NULL, started_utc TEXT NOT NULL);
+"""
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
+
+
+class ResultStore:
+    """The results database of one output folder; a context manager."""
+
+    def __init__(self, path: str | pathlib.Path) -> None:
+        self.path = pathlib.Path(path)
+        self._db = sqlite3.connect(self.path, timeout=30.0)
+        self._db.row_factory = sqlite3.Row
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.executescript(_SCHEMA)
+        self._db.commit()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._db.close()
+
+    def record_study(self, study) -> None:
+        self._db.execute("INSERT INTO studies VALUES (?, ?, ?)", (study.name, study.text, _now()))
+        self._db.commit()
+
+    def finished_ids(self) -> set[str]:
+        return {row[0] for row in self._db.execute("SELECT id FROM runs")}
+
+    def add(self, study: str, run, outputs: dict[str, Any]) -> None:
+        """Insert the row of ``run`` (a ``study.Run`` of study ``study``) with its ``outputs`` and
+        commit it."""
+        values = {
+            "id": run.id, "study": study, "part": run.part, "idx": run.index, "terrain": run.terrain,
+            "terrain_seed": run.terrain_seed, "x_m": run.x_m, "y_m": run.y_m, "yaw_rad": run.yaw_rad,
+            "overrides": json.dumps(run.overrides, sort_keys=True), "config": json.dumps(run.config, sort_keys=True),
+            **{name: outputs.get(name) for name in OUTPUT_COLUMNS},
+        }
+        values["ok"] = int(bool(outputs.get("ok")))
+        values["finished_utc"] = values["finished_utc"] or _now()
+        columns = INPUT_COLUMNS + OUTPUT_COLUMNS
+        self._db.execute(f"INSERT OR IGNORE INTO runs ({', '.join(columns)}) VALUES ({', '.join('?' * len(columns))})",
+                         [values[c] for c in columns])
+        self._db.commit()
+
+    def rows(self, ids: Iterable[str] | None = None) -> list[dict[str, Any]]:
+        """Rows as dicts (``overrides`` and ``config`` decoded), ordered by part and index;
+        only those of ``ids`` if given."""
+        rows = [dict(r) for r in self._db.execute("SELECT * FROM runs ORDER BY part, idx, id")]
+        if ids is not None:
+            wanted = set(ids)
+            rows = [r for r in rows if r["id"] in wanted]
+        for r in rows:
+            r["overrides"] = json.loads(r["overrides"])
+            r["config"] = json.loads(r["config"])
+            r["ok"] = bool(r["ok"])
+        return rows
+
+
+def export_csv(rows: list[dict[str, Any]], path: str | pathlib.Path, keys: Iterable[str] = ()) -> pathlib.Path:
+    """Write ``rows`` to ``path``: the inputs, one column per config key of ``keys`` (the value
+    in each run's configuration), the outputs with ``theta_h_deg`` beside ``theta_h_rad``, and
+    the run's overrides as JSON."""
+    keys = list(keys)
+    path = pathlib.Path(path)
+    head = [c for c in INPUT_COLUMNS if c not in ("overrides", "config")]
+    outputs = list(OUTPUT_COLUMNS)
+    outputs.insert(outputs.index("theta_h_rad"), "theta_h_deg")
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(head + keys + outputs + ["overrides"])
+        for r in rows:
+            theta = r.get("theta_h_rad")
+            extra = {"theta_h_deg": None if theta is None else math.degrees(theta)}
+            writer.writerow([r[c] for c in head] + [r["config"].get(k) for k in keys]
+                            + [extra[c] if c in extra else (int(r[c]) if c == "ok" else r[c]) for c in outputs]
+                            + [json.dumps(r["overrides"], sort_keys=True)])
+    return path
