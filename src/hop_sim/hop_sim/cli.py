@@ -1,7 +1,8 @@
 """The `hop` command-line tool.
 
-Subcommands: `hop version`, `hop doctor`, `hop takeoff`, `hop record`, `hop replay`. Bad input
-exits with code 2 and one line on stderr; a failed simulation exits with code 1.
+Subcommands: `hop version`, `hop doctor`, `hop takeoff`, `hop terrain`, `hop record`,
+`hop replay`, `hop demo`, `hop study`. Bad input exits with code 2 and one line on stderr; a
+failed simulation exits with code 1.
 """
 
 import argparse
