@@ -19,10 +19,8 @@ import math
 import sys
 import threading
 
-import rclpy
 from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -30,8 +28,7 @@ from hop_msgs.action import ExecuteHop
 from hop_msgs.msg import BrakeCommand, RoverState
 from hop_msgs.srv import PlanHop
 from hop_sim.attitude import rotation_matrix
-from hop_sim.rosenv import default_to_localhost
-from hop_sim.simulator_node import reject_unknown_parameters
+from hop_sim.node_main import reject_unknown_parameters, run_node
 
 from .planner import Calibration, PlanError, calibrate, choose_direction, plan_hop
 
@@ -145,24 +142,7 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    default_to_localhost()
-    rclpy.init(args=args)
-    try:
-        node = ControllerNode()
-    except ValueError as exc:
-        print(f"controller: {str(exc).splitlines()[0]}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ControllerNode, "controller", args)
 
 
 if __name__ == "__main__":

@@ -31,10 +31,8 @@ import threading
 import time
 
 import numpy as np
-import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -47,7 +45,7 @@ from hop_msgs.msg import ContactArray, RoverState, TakeoffEvent, TouchdownEvent
 from hop_msgs.srv import PlaceRover
 
 from . import config, ros_convert, scenario
-from .rosenv import default_to_localhost
+from .node_main import reject_unknown_parameters, run_node
 from .simulate import HopResult
 
 EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
@@ -58,16 +56,6 @@ STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 
 NODE_PARAMETERS = {"state_rate_hz": 20.0, "flight_state_rate_hz": 1.0, "real_time_factor": 0.0}
-
-
-def reject_unknown_parameters(node: Node) -> None:
-    """An override (``-p name:=value`` or a params file) for a parameter the node never
-    declared is a typo rclpy would silently ignore; refuse it, naming it."""
-    # rclpy keeps the command-line and file overrides in this attribute; it has no public getter.
-    unknown = sorted(set(node._parameter_overrides) - {name for name in node._parameters} - {"use_sim_time"})
-    if unknown:
-        raise config.ConfigError(f"unknown parameter{'s' if len(unknown) > 1 else ''} for node "
-                                 f"'{node.get_name()}': {', '.join(unknown)}")
 
 
 def sample_times(result: HopResult, t_brake: float, contact_rate_hz: float,
@@ -281,24 +269,7 @@ class SimulatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    default_to_localhost()
-    rclpy.init(args=args)
-    try:
-        node = SimulatorNode()
-    except (config.ConfigError, ValueError) as exc:
-        print(f"simulator: {str(exc).splitlines()[0]}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(SimulatorNode, "simulator", args)
 
 
 if __name__ == "__main__":
