@@ -96,7 +96,15 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
         built = scenario.build(cfg)
     except config.ConfigError as exc:
         raise UsageError(str(exc)) from None
-    result = built.run(follow="rest" if args.full else "takeoff")
+    from hop_sim.simulate import SimulationError
+
+    try:
+        result = built.run(follow="rest" if args.full else "takeoff")
+    except config.ConfigError as exc:  # a start position the terrain cannot take
+        raise UsageError(str(exc)) from None
+    except SimulationError as exc:  # the rover did not come to rest where it was placed
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     summary = _result_summary(built, result, args.full)
     if args.plot:
         from hop_sim.plots import plot_takeoff

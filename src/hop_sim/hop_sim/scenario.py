@@ -21,7 +21,7 @@ from .flywheel import BrakeCommand, FlywheelSet
 from .gravity import GravityModel, PointMassGravity, UniformGravity
 from .rover import RoverModel
 from .simulate import HopResult, HopSettings, HopSimulation, IntegratorSettings
-from .terrain import FlatTerrain, RockTerrain, make_terrain
+from .terrain import FlatTerrain, RockTerrain, make_terrain, settled_state
 
 
 def _as_config_error(build, *args, **kwargs):
@@ -121,8 +121,12 @@ class Scenario:
         return y
 
     def start_state(self) -> NDArray[np.float64]:
+        """The configured start: resting on flat ground, or settled at rest on the rocks."""
         cfg = self.config
-        return self.resting_state(cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"])
+        x, y, yaw = cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"]
+        if isinstance(self.simulation.terrain, RockTerrain):
+            return _as_config_error(settled_state, self, x, y, yaw)
+        return self.resting_state(x, y, yaw)
 
     def run(self, follow: str = "takeoff") -> HopResult:
         return self.simulation.run(self.start_state(), self.brake, t0=0.0, follow=follow)
