@@ -48,7 +48,7 @@ normals, the coordinate axes, the summed face normals at the rover's edges and c
 rock's face normals) and ``c`` the depth of the deepest vertex of either body inside the other
 (``c > 0`` proves an overlap),
 
-    h_k = max(s_face, min(s_edge, delta, -c)),    delta = 1e-9 m,
+    h_k = max(s_face, min(s_edge, delta, -c)),    delta = d_min / 100,
 
 where ``s_edge`` is the separation over the cross products of the two bodies' edge directions.
 Every axis gives a lower bound of the signed distance (the distance apart, or minus the
@@ -138,9 +138,12 @@ _MAX_ROCKS = 5_000_000
 # are skipped. They span no face of the Minkowski difference wider than this times the edge
 # length, so skipping them moves the separation by under 1e-12 m.
 _PARALLEL_TOL = 1e-12
-# Face-axis separations at or above this (m) are taken as they are; below it the edge-pair axes
-# decide (see the module docstring). Small, so that near misses need no edge pairs.
-_EDGE_MARGIN_M = 1e-9
+# Face-axis separations at or above this fraction of d_min are taken as they are; below it the
+# edge-pair axes decide (``delta`` of the module docstring). Where only edge pairs separate a
+# rock, the gap reads at most this much: small enough that few near misses need edge pairs,
+# large enough that a rover gliding past a rock's edge is not seen as touching it (a search
+# along a flight that trusts the gap as a distance would otherwise crawl).
+_EDGE_MARGIN = 1e-2
 # Lowering the rover by its gap stops this close to the drop height, or after this many steps
 # (the gap understates the distance where only edge pairs separate, and steps there are short).
 _LOWERING_TOL_M = 1e-9
@@ -482,6 +485,7 @@ class RockTerrain:
                 j = np.clip(((corner_y[:, 1] + half) // self._cell).astype(np.intp), 0, nx - 1)
                 np.maximum.at(self._cell_top, (j, i), hi[:, 2])
         self._gap_cap_m = 0.5 * spec.d_min_m
+        self._edge_margin_m = _EDGE_MARGIN * spec.d_min_m
         self._rocks: dict[int, ConvexPolyhedron] = {}
         self._topologies: list[_HullTopology] = []
 
@@ -661,7 +665,7 @@ class RockTerrain:
         slack = np.minimum(hi - on_axes, on_axes - lo).min(axis=1)
         rover_in_rock = np.minimum(slack, V[:, 2] - rock_lo[:, n_faces + 2, None]).max(axis=1)
         depth = np.maximum(rock_in_rover, rover_in_rock)
-        undecided = sep < np.minimum(_EDGE_MARGIN_M, -depth)
+        undecided = sep < np.minimum(self._edge_margin_m, -depth)
         if not undecided.any():
             return sep
         if tighten:
@@ -670,7 +674,7 @@ class RockTerrain:
         todo = np.flatnonzero(undecided & (sep < bound))
         if len(todo):
             edge_sep = self._edge_separations(ids[todo], V, edge_dirs(), pts[todo])
-            h[todo] = np.maximum(sep[todo], np.minimum(np.minimum(edge_sep, _EDGE_MARGIN_M), -depth[todo]))
+            h[todo] = np.maximum(sep[todo], np.minimum(np.minimum(edge_sep, self._edge_margin_m), -depth[todo]))
         return h
 
     def _edge_separations(self, ids, V, rover_dirs, pts) -> NDArray[np.float64]:
