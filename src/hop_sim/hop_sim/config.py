@@ -69,12 +69,13 @@ class ConfigError(ValueError):
     """Bad configuration; the message is one line naming the key."""
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mappings as one flat dict with dotted keys."""
     flat: dict[str, Any] = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
-            flat.update(_flatten(value, name + "."))
+            flat.update(flatten(value, name + "."))
         else:
             flat[name] = value
     return flat
@@ -100,7 +101,7 @@ def parameters_from_file(path: str | pathlib.Path) -> dict[str, Any]:
         params = section["ros__parameters"] or {}
         if not isinstance(params, Mapping):
             raise ConfigError(f"{path}: '{node}.ros__parameters' must be a mapping")
-        flat.update(_flatten(params))
+        flat.update(flatten(params))
     return flat
 
 

@@ -181,17 +181,6 @@ class Study:
 
 # --- loading and validation -------------------------------------------------------------
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, Mapping):
-            flat.update(_flatten(value, name + "."))
-        else:
-            flat[name] = value
-    return flat
-
-
 def _number(where: str, value: Any, *, integer: bool = False, minimum: float | None = None) -> float | int:
     ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if ok and integer:
@@ -209,7 +198,7 @@ def _mapping(where: str, value: Any) -> dict[str, Any]:
         return {}
     if not isinstance(value, Mapping):
         raise StudyError(f"{where}: must be a mapping of config keys to values")
-    return _flatten(value)
+    return config.flatten(value)
 
 
 def _unknown(where: str, given: Mapping[str, Any], allowed: set[str]) -> None:
