@@ -53,6 +53,10 @@ depth at their projected centroid; all of them are clipped and integrated in one
 pass. Otherwise (a nearly flat rover pressed deeper than its tilt lifts
 its side faces, a buried rover) the general construction above runs with ``n = +z``.
 
+For a rock (``polyhedron_contact_elements``) the construction runs as one compiled kernel,
+``overlap.pair_elements``, the same arithmetic operation for operation; the array code here
+serves the ground and ``clipped_by_halfspace``.
+
 Polygons are handled as padded arrays ``(N, M, D)``: a polygon with fewer than ``M`` vertices
 repeats its last vertex. The repeats are zero-length edges, which change no area, centroid or
 clipping result, so batches of polygons of different sizes are processed without loops.
@@ -67,6 +71,10 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
+
+# A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the contact
+# normal: its shadow along ``n`` has no area, so it bounds no column.
+from .overlap import VERTICAL_TOL, pair_elements
 
 __all__ = [
     "COPLANAR_TOL",
@@ -85,9 +93,6 @@ __all__ = [
 #: geodesic sphere still has about 1 degree between faces).
 COPLANAR_TOL = 1e-9
 
-#: A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the
-#: contact normal: its shadow along ``n`` has no area, so it bounds no column.
-VERTICAL_TOL = 1e-12
 
 #: The ground fast path also applies when the up-facing faces that dip below ``z = 0`` are
 #: within this of vertical (``n_z <= GROUND_SLIVER_TOL``): a rover resting flat lifts its side
@@ -102,8 +107,6 @@ _PLANE_TOL = 1e-9
 # |R^T R - I| allowed in `transformed`: a rotation built from a quaternion the integrator
 # renormalises now and then, not a general matrix.
 _ROTATION_TOL = 1e-6
-# The contact-normal sum counts as vanished below this fraction of the overlap's surface area.
-_NORMAL_SUM_TOL = 1e-9
 
 _GOLDEN = (1.0 + np.sqrt(5.0)) / 2.0
 _UP = np.array([0.0, 0.0, 1.0])
@@ -751,49 +754,19 @@ def ground_contact_elements(rover: ConvexPolyhedron, body_id: int = 0) -> Contac
     return _elements(np.column_stack([cen, 0.5 * z_bot]), _UP, -signed, -z_bot, body_id)
 
 
-def _intersect(rover: ConvexPolyhedron, body: ConvexPolyhedron):
-    """``(rover ∩ body, mask of its faces lying on body's surface)``, or ``None`` if no volume.
-
-    The body with more faces is clipped by the other's planes: the cost grows with the number
-    of cuts, while one cut costs about the same for any face count (it is vectorised).
-    """
-    clip_body = len(body._normals) >= len(rover._normals)
-    target, cutter = (body, rover) if clip_body else (rover, body)
-    signed = target._vertices @ cutter._normals.T - cutter._offsets
-    if np.any(signed.min(axis=0) >= 0.0):
-        return None
-    on_body = np.full(len(target._normals), clip_body)
-    current = target
-    for j in np.flatnonzero(signed.max(axis=0) > 0.0):
-        out = _clip(current, cutter._normals[j], cutter._offsets[j])
-        if out is None:
-            return None
-        current, kept, capped = out
-        on_body = on_body[kept]
-        if capped:
-            on_body = np.append(on_body, not clip_body)
-    return current, on_body
-
-
 def polyhedron_contact_elements(
     rover: ConvexPolyhedron, body: ConvexPolyhedron, body_id: int = 0
 ) -> ContactElements:
     """Contact elements of ``rover`` with a convex terrain ``body`` (a rock), both in the terrain
-    frame; ``body_id`` labels the elements."""
-    if np.any(rover._vertices.min(axis=0) >= body._vertices.max(axis=0)) or np.any(
-        body._vertices.min(axis=0) >= rover._vertices.max(axis=0)
-    ):
-        return ContactElements.empty()
-    out = _intersect(rover, body)
-    if out is None:
-        return ContactElements.empty()
-    overlap, on_body = out
-    area_vec = _newell(overlap._vertices[overlap._face_index])
-    pushed = area_vec[on_body].sum(axis=0)
-    size = np.linalg.norm(pushed)
-    if size > _NORMAL_SUM_TOL * np.linalg.norm(area_vec, axis=1).sum():
-        n = pushed / size
-    else:
-        away = rover.centroid - body.centroid
-        n = away / np.linalg.norm(away) if np.linalg.norm(away) > 0.0 else _UP
-    return _column_elements(overlap, n, body_id)
+    frame; ``body_id`` labels the elements.
+
+    Steps 1-4 of the module docstring, compiled (``overlap.pair_elements``): the body with more
+    faces is clipped by the other's face planes, the normal is the overlap's area vector on the
+    body's surface, and the columns are the bottom x top face cells along it.
+    """
+    r, b = rover, body
+    centers, area, depth, n = pair_elements(
+        r._vertices, r._face_index, r._face_count, r._normals, r._offsets,
+        b._vertices, b._face_index, b._face_count, b._normals, b._offsets,
+    )
+    return _elements(centers, n, area, depth, body_id)

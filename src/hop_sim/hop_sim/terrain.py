@@ -78,6 +78,7 @@ from scipy.spatial.transform import Rotation
 from .attitude import quat_from_rotvec, rotation_matrix
 from .dynamics import STATE_SIZE
 from .geometry import ContactElements, ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
+from .overlap import separations
 
 if TYPE_CHECKING:
     import trimesh
@@ -312,26 +313,24 @@ def _prototypes() -> tuple[_Prototype, ...]:
 
 
 def _ragged(groups: list[tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.intp]]],
-            n: int) -> tuple[NDArray[np.float64], NDArray[np.int32], NDArray[np.intp]]:
+            n: int) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
     """Pack per-rock rows of different lengths into one array.
 
     ``groups``: ``(rock ids, rows (n_g, width_g, ...), valid counts (n_g,))``, each row's valid
-    entries first. Returns the packed entries (in rock-id order), an (n, max width) table of
-    indices into them, each rock's row padded with its last entry, and the counts.
+    entries first. Returns the packed entries (in rock-id order) and each rock's start and
+    count in them.
     """
-    count = np.zeros(n, dtype=np.intp)
+    count = np.zeros(n, dtype=np.int64)
     for ids, _, cnt in groups:
         count[ids] = cnt
-    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
     tail = groups[0][1].shape[2:]
     packed = np.empty((int(count.sum()), *tail))
-    width = max(g[1].shape[1] for g in groups)
     for ids, rows, cnt in groups:
         slot = np.arange(rows.shape[1])
         valid = slot < cnt[:, None]
         packed[(start[ids][:, None] + slot)[valid]] = rows[valid]
-    table = start[:, None] + np.minimum(np.arange(width), count[:, None] - 1)
-    return packed, table.astype(np.int32), count
+    return packed, start, count
 
 
 def _above_ground(world: NDArray[np.float64], edges: NDArray[np.intp]):
@@ -459,9 +458,9 @@ class RockTerrain:
             own = np.matmul(proto.edge_dirs, rot_t)
             edge_rows.append((ids, *_compact(np.concatenate([own, cap], axis=1), np.concatenate(
                 [np.ones(own.shape[:2], dtype=bool), cap_valid], axis=1))))
-        self._verts, self._vert_index, self._vert_count = _ragged(vertex_rows, n)
-        self._axes, self._axis_index, self._axis_count = _ragged(axis_rows, n)
-        self._edges, self._edge_index, self._edge_count = _ragged(edge_rows, n)
+        self._verts, self._vert_start, self._vert_count = _ragged(vertex_rows, n)
+        self._axes, self._axis_start, self._axis_count = _ragged(axis_rows, n)
+        self._edges, self._edge_start, self._edge_count = _ragged(edge_rows, n)
         self._lo, self._hi = lo, hi
         for name, arr in (("kinds", kinds), ("diameters_m", diameters), ("rotations", rotations),
                           ("centers_m", centers), ("tops_m", hi[:, 2].copy())):
@@ -503,8 +502,8 @@ class RockTerrain:
         ids = self._near(lo, hi, 0.0)
         ids = ids[self._lower_bounds(ids, lo, hi, hull.normals, hull.offsets) < 0.0]
         if len(ids):
-            normals, _, corners, edge_dirs = self._rover_planes(V)
-            h = self._separations(ids, V, normals, corners, edge_dirs, 0.0, False)
+            normals, _, corners, edges = self._rover_planes(V)
+            h = self._separations(ids, V, normals, corners, edges, 0.0, False)
             parts += [polyhedron_contact_elements(hull, self.rock(int(k)), int(k)) for k in ids[h < 0.0]]
         return ContactElements.concatenate([p for p in parts if len(p)])
 
@@ -602,14 +601,14 @@ class RockTerrain:
         is above the smallest value found so far cannot be the minimum and is not evaluated.
         The first batch holds every rock the bounds cannot rule out of an overlap.
         """
-        normals, offsets, corners, edge_dirs = planes
+        normals, offsets, corners, edges = planes
         bound = self._lower_bounds(ids, lo, hi, normals, offsets)
         order = np.argsort(bound)
         ids, bound = ids[order], bound[order]
         done, size = 0, max(self._GAP_BATCH, int(np.searchsorted(bound, 0.0)))
         while done < len(ids) and bound[done] < best:
             batch = ids[done : min(done + size, int(np.searchsorted(bound, best)))]
-            best = min(best, float(self._separations(batch, V, normals, corners, edge_dirs, best, True).min()))
+            best = min(best, float(self._separations(batch, V, normals, corners, edges, best, True).min()))
             done, size = done + len(batch), self._GAP_BATCH
         return best
 
@@ -624,7 +623,7 @@ class RockTerrain:
 
     def _rover_planes(self, V: NDArray[np.float64]):
         """Face normals, offsets, edge and corner directions (summed normals of the faces
-        there), and a function giving the edge directions of the hull of ``V``."""
+        there), and one edge (vertex pair) per class of parallel edges of the hull of ``V``."""
         centred = V - V.mean(axis=0)
         gram = centred @ centred.T
         tol = 1e-9 * gram.diagonal().max()
@@ -636,57 +635,21 @@ class RockTerrain:
             self._topologies = [topo, *self._topologies[: self._TOPOLOGY_CACHE - 1]]
         a, b, c = V[topo.faces[:, 0]], V[topo.faces[:, 1]], V[topo.faces[:, 2]]
         normals = _unit(_cross(b - a, c - a))
-        return (normals, (normals * a).sum(axis=1), _unit(normals[topo.fans].sum(axis=1)),
-                lambda: _unit(V[topo.edges[:, 1]] - V[topo.edges[:, 0]]))
+        return normals, (normals * a).sum(axis=1), _unit(normals[topo.fans].sum(axis=1)), topo.edges
 
-    def _separations(self, ids, V, normals, corners, edge_dirs, bound: float, tighten: bool) -> NDArray[np.float64]:
+    def _separations(self, ids, V, normals, corners, edges, bound: float, tighten: bool) -> NDArray[np.float64]:
         """``h_k`` of the module docstring for rocks ``ids`` and the rover hull of ``V`` with
-        face normals ``normals``, edge and corner directions ``corners`` and edge directions
-        ``edge_dirs()``.
+        face normals ``normals``, edge and corner directions ``corners`` and edges ``edges``
+        (vertex pairs), compiled (``overlap.separations``).
 
         Exact where ``h_k < bound``; elsewhere a value >= ``bound``. With ``tighten`` the bound
         drops to the smallest exact value found (the gap wants the minimum only).
         """
-        k, n_faces = len(ids), len(normals)
-        shared = np.vstack([normals, _EYE, corners])
-        pts = self._verts[self._vert_index[ids, : self._vert_count[ids].max()]]
-        on_shared = (pts.reshape(-1, 3) @ shared.T).reshape(k, -1, len(shared))
-        rover = V @ shared.T
-        rock_lo, rock_hi, rover_lo, rover_hi = on_shared.min(axis=1), on_shared.max(axis=1), rover.min(axis=0), rover.max(axis=0)
-        sep = np.maximum(rock_lo - rover_hi, rover_lo - rock_hi).max(axis=1)
-        # Depth of the deepest rock vertex inside the rover and rover vertex inside the rock, from
-        # the same extents as the separations, so that a vertex poking through a face gives
-        # exactly minus that face's separation.
-        rock_in_rover = (rover_hi[:n_faces] - on_shared[..., :n_faces]).min(axis=2).max(axis=1)
-        ax = self._axes[self._axis_index[ids, : self._axis_count[ids].max()]]
-        on_axes = (ax[..., :3].reshape(-1, 3) @ V.T).reshape(k, ax.shape[1], -1)
-        lo, hi = ax[..., 3, None], ax[..., 4, None]
-        sep = np.maximum(sep, np.maximum(lo[..., 0] - on_axes.max(axis=2), on_axes.min(axis=2) - hi[..., 0]).max(axis=1))
-        slack = np.minimum(hi - on_axes, on_axes - lo).min(axis=1)
-        rover_in_rock = np.minimum(slack, V[:, 2] - rock_lo[:, n_faces + 2, None]).max(axis=1)
-        depth = np.maximum(rock_in_rover, rover_in_rock)
-        undecided = sep < np.minimum(self._edge_margin_m, -depth)
-        if not undecided.any():
-            return sep
-        if tighten:
-            bound = min(bound, float(sep[~undecided].min(initial=math.inf)))
-        h = sep.copy()
-        todo = np.flatnonzero(undecided & (sep < bound))
-        if len(todo):
-            edge_sep = self._edge_separations(ids[todo], V, edge_dirs(), pts[todo])
-            h[todo] = np.maximum(sep[todo], np.minimum(np.minimum(edge_sep, self._edge_margin_m), -depth[todo]))
-        return h
-
-    def _edge_separations(self, ids, V, rover_dirs, pts) -> NDArray[np.float64]:
-        """Separating-axis values of rocks ``ids`` (cut vertices ``pts``, (k, w, 3)) and the rover
-        hull of ``V`` over the cross products of their edge directions."""
-        dirs = self._edges[self._edge_index[ids, : self._edge_count[ids].max()]]
-        axes = _cross(rover_dirs[None, :, None, :], dirs[:, None, :, :]).reshape(len(ids), -1, 3)
-        norm = np.linalg.norm(axes, axis=2, keepdims=True)
-        # A parallel pair spans no axis; z, already tested, stands in for it.
-        axes = np.where(norm > _PARALLEL_TOL, axes / np.maximum(norm, _PARALLEL_TOL), _UP).transpose(0, 2, 1)
-        rock, rover = np.matmul(pts, axes), np.matmul(V, axes)
-        return np.maximum(rock.min(axis=1) - rover.max(axis=1), rover.min(axis=1) - rock.max(axis=1)).max(axis=1)
+        return separations(np.asarray(ids, dtype=np.int64), V, normals, corners, edges,
+                           self._verts, self._vert_start, self._vert_count,
+                           self._axes, self._axis_start, self._axis_count,
+                           self._edges, self._edge_start, self._edge_count,
+                           float(bound), bool(tighten), self._edge_margin_m, _PARALLEL_TOL)
 
 
 def make_terrain(preset: str, seed: int = 0, *, size_m: float = 2.0, alpha: float = 1.0,

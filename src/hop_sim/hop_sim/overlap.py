@@ -1,0 +1,538 @@
+"""Compiled overlap of two convex polyhedra and its column decomposition (Numba).
+
+This is steps 1-4 of ``geometry.py``'s construction, for a rover polyhedron and a rock,
+written as one compiled kernel (``pair_elements``) because the array version spends its time
+on hundreds of numpy calls on arrays of a few dozen numbers: one rock pair cost 0.3-1 ms
+there, and a take-off on a rock field evaluates thousands of them. The arithmetic is the same,
+operation for operation, so the two agree to rounding:
+
+1. Overlap: the body with more faces is cut by each face plane of the other that some of its
+   vertices lie beyond (``_cut``). A cut keeps the vertices with ``s = n . x - d <= 0``, adds
+   one vertex per edge crossing the plane (strict sign change), interpolated from the edge's
+   lower-index end so that the two faces sharing it share the vertex, and closes the hole
+   with a cap face on the plane, its vertices ordered by angle about their mean. Faces left
+   with fewer than 3 vertices are dropped. Each face carries whether it lies on the rock's
+   surface.
+2. Contact normal: the normalised sum of the Newell area vectors of the overlap faces on the
+   rock's surface; if it vanishes (below ``NORMAL_SUM_TOL`` of the total face area), the
+   direction from the rock's centroid to the rover's.
+3-4. Columns along ``n``: every bottom face (``normal . n < -VERTICAL_TOL``, reversed so that
+   it runs counter-clockwise seen from ``+n``) is intersected with every top face whose
+   bounding box it overlaps in the plane normal to ``n`` (Sutherland-Hodgman). Each cell with
+   positive area is one element: area, height of the top face minus that of the bottom face
+   at the cell centroid, centre at mid-height. A lone bottom (top) face's shadow is the whole
+   shadow: the cells are then the other side's faces unclipped.
+
+Polyhedra are passed as the arrays of ``geometry.ConvexPolyhedron``: vertices (n, 3), face
+vertex indices padded by repeating the last (F, M), face vertex counts (F,), outward unit
+normals (F, 3), offsets (F,). Inside the kernel a polyhedron's faces are one flat index list
+with per-face start and count. Compiled on first use and cached next to this file
+(``cache=True``), so later processes load machine code.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "pair_elements"]
+
+#: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
+VERTICAL_TOL = 1e-12
+#: As in ``geometry``: the normal sum counts as vanished below this fraction of the area.
+NORMAL_SUM_TOL = 1e-9
+
+_jit = nb.njit(cache=True, nogil=True)
+
+
+@_jit
+def _plane_basis(n):
+    """``e1, e2`` (3,) orthonormal with ``e1 x e2 = n`` (``geometry._plane_basis``)."""
+    x, y, z = n[0], n[1], n[2]
+    ax, ay, az = abs(x), abs(y), abs(z)
+    if ax <= ay and ax <= az:
+        u, v, w = 0.0, -z, y
+    elif ay <= az:
+        u, v, w = z, 0.0, -x
+    else:
+        u, v, w = -y, x, 0.0
+    norm = (u * u + v * v + w * w) ** 0.5
+    u, v, w = u / norm, v / norm, w / norm
+    e1 = np.array([u, v, w])
+    e2 = np.array([y * w - z * v, z * u - x * w, x * v - y * u])
+    return e1, e2
+
+
+@_jit
+def _flatten(face_index, face_count):
+    """Padded face rows to a flat index list with per-face start and count."""
+    nf = face_count.shape[0]
+    start = np.empty(nf, np.int64)
+    count = np.empty(nf, np.int64)
+    total = 0
+    for f in range(nf):
+        start[f] = total
+        count[f] = face_count[f]
+        total += face_count[f]
+    idx = np.empty(total, np.int64)
+    for f in range(nf):
+        for j in range(face_count[f]):
+            idx[start[f] + j] = face_index[f, j]
+    return idx, start, count
+
+
+@_jit
+def _cut(V, idx, start, count, N, O, onb, n, d, cap_on_body):
+    """The polyhedron cut to ``n . x <= d``; ``nf = 0`` when nothing with volume is left.
+
+    Returns ``(V, idx, start, count, N, O, onb, nf)``; the first ``nf`` rows are valid.
+    """
+    nv = V.shape[0]
+    nf = count.shape[0]
+    ns = idx.shape[0]
+    s = np.empty(nv)
+    for i in range(nv):
+        s[i] = V[i, 0] * n[0] + V[i, 1] * n[1] + V[i, 2] * n[2] - d
+    remap = np.full(nv, -1, np.int64)
+    n_kept = 0
+    for i in range(nv):
+        if s[i] <= 0.0:
+            remap[i] = n_kept
+            n_kept += 1
+    # Crossed edges, each once, as (lower, higher) vertex index.
+    edge_lo = np.empty(ns, np.int64)
+    edge_hi = np.empty(ns, np.int64)
+    n_edges = 0
+    out_idx = np.empty(ns + nf, np.int64)
+    out_start = np.empty(nf + 1, np.int64)
+    out_count = np.empty(nf + 1, np.int64)
+    out_N = np.empty((nf + 1, 3))
+    out_O = np.empty(nf + 1)
+    out_onb = np.empty(nf + 1, np.bool_)
+    n_out = 0
+    slot = 0
+    for f in range(nf):
+        first = slot
+        c = count[f]
+        for j in range(c):
+            a = idx[start[f] + j]
+            b = idx[start[f] + (j + 1) % c]
+            if s[a] <= 0.0:
+                out_idx[slot] = remap[a]
+                slot += 1
+            if (s[a] < 0.0 and s[b] > 0.0) or (s[a] > 0.0 and s[b] < 0.0):
+                lo, hi = min(a, b), max(a, b)
+                e = -1
+                for k in range(n_edges):
+                    if edge_lo[k] == lo and edge_hi[k] == hi:
+                        e = k
+                        break
+                if e < 0:
+                    e = n_edges
+                    edge_lo[e] = lo
+                    edge_hi[e] = hi
+                    n_edges += 1
+                out_idx[slot] = n_kept + e
+                slot += 1
+        if slot - first >= 3:
+            out_start[n_out] = first
+            out_count[n_out] = slot - first
+            out_N[n_out] = N[f]
+            out_O[n_out] = O[f]
+            out_onb[n_out] = onb[f]
+            n_out += 1
+        else:
+            slot = first
+    out_V = np.empty((n_kept + n_edges, 3))
+    for i in range(nv):
+        if remap[i] >= 0:
+            out_V[remap[i]] = V[i]
+    for k in range(n_edges):
+        lo, hi = edge_lo[k], edge_hi[k]
+        t = s[lo] / (s[lo] - s[hi])
+        for c3 in range(3):
+            out_V[n_kept + k, c3] = V[lo, c3] + t * (V[hi, c3] - V[lo, c3])
+    # The cap: kept vertices on the plane, then the new ones, ordered by angle about their mean.
+    cap = np.empty(nv + n_edges, np.int64)
+    n_cap = 0
+    for i in range(nv):
+        if remap[i] >= 0 and s[i] == 0.0:
+            cap[n_cap] = remap[i]
+            n_cap += 1
+    for k in range(n_edges):
+        cap[n_cap] = n_kept + k
+        n_cap += 1
+    if n_cap >= 3:
+        e1, e2 = _plane_basis(n)
+        mean = np.zeros(3)
+        for k in range(n_cap):
+            mean += out_V[cap[k]]
+        mean /= n_cap
+        angle = np.empty(n_cap)
+        for k in range(n_cap):
+            r = out_V[cap[k]] - mean
+            angle[k] = np.arctan2(r[0] * e2[0] + r[1] * e2[1] + r[2] * e2[2],
+                                  r[0] * e1[0] + r[1] * e1[1] + r[2] * e1[2])
+        order = np.argsort(angle)
+        final_idx = np.empty(slot + n_cap, np.int64)
+        final_idx[:slot] = out_idx[:slot]
+        for k in range(n_cap):
+            final_idx[slot + k] = cap[order[k]]
+        out_start[n_out] = slot
+        out_count[n_out] = n_cap
+        out_N[n_out] = n
+        out_O[n_out] = d
+        out_onb[n_out] = cap_on_body
+        n_out += 1
+        out_idx = final_idx
+    return out_V, out_idx, out_start, out_count, out_N, out_O, out_onb, n_out
+
+
+@_jit
+def _centroid(V, face_index, face_count):
+    """Centroid of a solid from the fan tetrahedra of its faces about the vertex mean."""
+    ref = np.zeros(3)
+    for i in range(V.shape[0]):
+        ref += V[i]
+    ref /= V.shape[0]
+    total = 0.0
+    acc = np.zeros(3)
+    for f in range(face_count.shape[0]):
+        a = V[face_index[f, 0]] - ref
+        for j in range(1, face_count[f] - 1):
+            b = V[face_index[f, j]] - ref
+            c = V[face_index[f, j + 1]] - ref
+            vol6 = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
+                    + a[2] * (b[0] * c[1] - b[1] * c[0]))
+            total += vol6
+            acc += vol6 * (ref + (a + b + c) / 4.0)
+    return acc / total
+
+
+@_jit
+def _clip_polygon(subject, n_sub, clipper, n_clip):
+    """Sutherland-Hodgman: the counter-clockwise convex ``subject`` (first ``n_sub`` rows)
+    cut to the counter-clockwise convex ``clipper``. Returns (points, count)."""
+    cap = n_sub + n_clip
+    cur = np.empty((cap, 2))
+    nxt = np.empty((cap, 2))
+    cur[:n_sub] = subject[:n_sub]
+    m = n_sub
+    dist = np.empty(cap)
+    for k in range(n_clip):
+        if m == 0:
+            break
+        ax, ay = clipper[k, 0], clipper[k, 1]
+        ex = clipper[(k + 1) % n_clip, 0] - ax
+        ey = clipper[(k + 1) % n_clip, 1] - ay
+        for i in range(m):
+            dist[i] = ey * (cur[i, 0] - ax) - ex * (cur[i, 1] - ay)
+        out = 0
+        for i in range(m):
+            j = (i + 1) % m
+            d0, d1 = dist[i], dist[j]
+            if d0 <= 0.0:
+                nxt[out] = cur[i]
+                out += 1
+            if (d0 < 0.0 and d1 > 0.0) or (d0 > 0.0 and d1 < 0.0):
+                t = d0 / (d0 - d1)
+                nxt[out, 0] = cur[i, 0] + t * (cur[j, 0] - cur[i, 0])
+                nxt[out, 1] = cur[i, 1] + t * (cur[j, 1] - cur[i, 1])
+                out += 1
+        cur, nxt = nxt, cur
+        m = out
+    return cur, m
+
+
+@_jit
+def _area_centroid(poly, m):
+    """Signed area and centroid of a polygon's first ``m`` rows, relative to its first vertex,
+    the centroid kept in the polygon's bounding box (``geometry._area_centroid_2d``)."""
+    ox, oy = poly[0, 0], poly[0, 1]
+    twice = 0.0
+    mx = 0.0
+    my = 0.0
+    lox, loy, hix, hiy = ox, oy, ox, oy
+    for i in range(m):
+        j = (i + 1) % m
+        qx, qy = poly[i, 0] - ox, poly[i, 1] - oy
+        rx, ry = poly[j, 0] - ox, poly[j, 1] - oy
+        cr = qx * ry - qy * rx
+        twice += cr
+        mx += (qx + rx) * cr
+        my += (qy + ry) * cr
+        lox, hix = min(lox, poly[i, 0]), max(hix, poly[i, 0])
+        loy, hiy = min(loy, poly[i, 1]), max(hiy, poly[i, 1])
+    safe = twice if twice != 0.0 else 1.0
+    cx = min(max(ox + mx / (3.0 * safe), lox), hix)
+    cy = min(max(oy + my / (3.0 * safe), loy), hiy)
+    return 0.5 * twice, cx, cy
+
+
+@_jit
+def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
+    """Contact elements of the rover ``r*`` with the rock ``b*`` (both in the terrain frame).
+
+    Returns ``(centers (k, 3), area (k,), depth (k,), normal (3,))``; ``k = 0`` when they do not
+    overlap with volume.
+    """
+    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]))
+    clip_body = bN.shape[0] >= rN.shape[0]
+    if clip_body:
+        tV, tF, tC, tN, tO, cN, cO = bV, bF, bC, bN, bO, rN, rO
+    else:
+        tV, tF, tC, tN, tO, cN, cO = rV, rF, rC, rN, rO, bN, bO
+    # Planes the target lies wholly beyond mean no overlap; planes it lies wholly within cut nothing.
+    n_planes = cN.shape[0]
+    cut_by = np.zeros(n_planes, np.bool_)
+    for j in range(n_planes):
+        lo, hi = np.inf, -np.inf
+        for i in range(tV.shape[0]):
+            s = tV[i, 0] * cN[j, 0] + tV[i, 1] * cN[j, 1] + tV[i, 2] * cN[j, 2] - cO[j]
+            lo, hi = min(lo, s), max(hi, s)
+        if lo >= 0.0:
+            return empty
+        cut_by[j] = hi > 0.0
+    V = tV.copy()
+    idx, start, count = _flatten(tF, tC)
+    N = tN.copy()
+    O = tO.copy()
+    onb = np.full(tN.shape[0], clip_body)
+    nf = tN.shape[0]
+    for j in range(n_planes):
+        if not cut_by[j]:
+            continue
+        V, idx, start, count, N, O, onb, nf = _cut(V, idx, start[:nf], count[:nf], N[:nf], O[:nf],
+                                                   onb[:nf], cN[j], cO[j], not clip_body)
+        if nf == 0:
+            return empty
+
+    # Step 2: the contact normal.
+    area_vec = np.zeros((nf, 3))
+    pushed = np.zeros(3)
+    total = 0.0
+    for f in range(nf):
+        p0 = V[idx[start[f]]]
+        acc = np.zeros(3)
+        for j in range(1, count[f] - 1):
+            q = V[idx[start[f] + j]] - p0
+            r = V[idx[start[f] + j + 1]] - p0
+            acc[0] += q[1] * r[2] - q[2] * r[1]
+            acc[1] += q[2] * r[0] - q[0] * r[2]
+            acc[2] += q[0] * r[1] - q[1] * r[0]
+        area_vec[f] = 0.5 * acc
+        total += np.sqrt(area_vec[f, 0] ** 2 + area_vec[f, 1] ** 2 + area_vec[f, 2] ** 2)
+        if onb[f]:
+            pushed += area_vec[f]
+    size = np.sqrt(pushed[0] ** 2 + pushed[1] ** 2 + pushed[2] ** 2)
+    if size > NORMAL_SUM_TOL * total:
+        n = pushed / size
+    else:
+        away = _centroid(rV, rF, rC) - _centroid(bV, bF, bC)
+        dist = np.sqrt(away[0] ** 2 + away[1] ** 2 + away[2] ** 2)
+        n = away / dist if dist > 0.0 else np.array([0.0, 0.0, 1.0])
+
+    # Steps 3-4: columns along n.
+    e1, e2 = _plane_basis(n)
+    nv = V.shape[0]
+    flat = np.empty((nv, 2))
+    height = np.empty(nv)
+    for i in range(nv):
+        flat[i, 0] = V[i, 0] * e1[0] + V[i, 1] * e1[1] + V[i, 2] * e1[2]
+        flat[i, 1] = V[i, 0] * e2[0] + V[i, 1] * e2[1] + V[i, 2] * e2[2]
+        height[i] = V[i, 0] * n[0] + V[i, 1] * n[1] + V[i, 2] * n[2]
+    cos = np.empty(nf)
+    n_bot = 0
+    n_top = 0
+    width = 0
+    for f in range(nf):
+        cos[f] = N[f, 0] * n[0] + N[f, 1] * n[1] + N[f, 2] * n[2]
+        if cos[f] < -VERTICAL_TOL:
+            n_bot += 1
+        elif cos[f] > VERTICAL_TOL:
+            n_top += 1
+        width = max(width, count[f])
+    if n_bot == 0 or n_top == 0:
+        return empty
+    bottom = np.empty(n_bot, np.int64)
+    top = np.empty(n_top, np.int64)
+    ib = 0
+    it = 0
+    for f in range(nf):
+        if cos[f] < -VERTICAL_TOL:
+            bottom[ib] = f
+            ib += 1
+        elif cos[f] > VERTICAL_TOL:
+            top[it] = f
+            it += 1
+    # Face polygons in the plane, bottom ones reversed, with their bounding boxes.
+    polys = np.empty((nf, width, 2))
+    box = np.empty((nf, 4))
+    for f in range(nf):
+        c = count[f]
+        rev = cos[f] < -VERTICAL_TOL
+        for j in range(c):
+            v = idx[start[f] + (c - 1 - j if rev else j)]
+            polys[f, j] = flat[v]
+        box[f, 0], box[f, 1] = polys[f, :c, 0].min(), polys[f, :c, 1].min()
+        box[f, 2], box[f, 3] = polys[f, :c, 0].max(), polys[f, :c, 1].max()
+    n_pairs = 0
+    for fb in bottom:
+        for ft in top:
+            if (box[fb, 0] < box[ft, 2] and box[ft, 0] < box[fb, 2]
+                    and box[fb, 1] < box[ft, 3] and box[ft, 1] < box[fb, 3]):
+                n_pairs += 1
+    centers = np.empty((n_pairs, 3))
+    area = np.empty(n_pairs)
+    depth = np.empty(n_pairs)
+    k = 0
+    for fb in bottom:
+        for ft in top:
+            if not (box[fb, 0] < box[ft, 2] and box[ft, 0] < box[fb, 2]
+                    and box[fb, 1] < box[ft, 3] and box[ft, 1] < box[fb, 3]):
+                continue
+            if n_bot == 1:
+                cell, m = polys[ft], count[ft]
+            elif n_top == 1:
+                cell, m = polys[fb], count[fb]
+            else:
+                cell, m = _clip_polygon(polys[fb], count[fb], polys[ft], count[ft])
+            if m < 3:
+                continue
+            a, cx, cy = _area_centroid(cell, m)
+            if not a > 0.0:
+                continue
+            h_face = np.empty(2)
+            for side in range(2):
+                f = fb if side == 0 else ft
+                ref = idx[start[f]]
+                sx = N[f, 0] * e1[0] + N[f, 1] * e1[1] + N[f, 2] * e1[2]
+                sy = N[f, 0] * e2[0] + N[f, 1] * e2[1] + N[f, 2] * e2[2]
+                h_face[side] = height[ref] - (sx * (cx - flat[ref, 0]) + sy * (cy - flat[ref, 1])) / cos[f]
+            mid = 0.5 * (h_face[1] + h_face[0])
+            for c3 in range(3):
+                centers[k, c3] = cx * e1[c3] + cy * e2[c3] + mid * n[c3]
+            area[k] = a
+            depth[k] = h_face[1] - h_face[0]
+            k += 1
+    return centers[:k], area[:k], depth[:k], n
+
+
+@_jit
+def _unit_cross(u, w, parallel_tol):
+    """``unit(u x w)``, or +z where the two are parallel (they span no axis)."""
+    x = u[1] * w[2] - u[2] * w[1]
+    y = u[2] * w[0] - u[0] * w[2]
+    z = u[0] * w[1] - u[1] * w[0]
+    norm = np.sqrt(x * x + y * y + z * z)
+    if norm > parallel_tol:
+        return x / norm, y / norm, z / norm
+    return 0.0, 0.0, 1.0
+
+
+@_jit
+def separations(ids, V, normals, corners, edges, verts, vert_start, vert_count, axes, axis_start,
+                axis_count, rock_edges, edge_start, edge_count, bound, tighten, margin, parallel_tol):
+    """The separating-axis values ``h_k`` of ``terrain.RockTerrain`` for rocks ``ids``.
+
+    ``V`` (n, 3): the rover's vertices; ``normals`` (F, 3) its face normals (faces through
+    ``V``), ``corners`` (C, 3) the summed normals at its edges and corners, ``edges`` (D, 2)
+    vertex pairs, one per class of parallel edges. Per rock ``r`` (ragged, by start and count):
+    its cut vertices ``verts``, its face axes ``axes`` (rows ``x, y, z, lo, hi``: unit axis and
+    the rock's extent along it), its edge directions ``rock_edges``. ``margin`` is ``delta``.
+
+    Exact where ``h_k < bound``; elsewhere a value >= ``bound``. With ``tighten`` the bound
+    drops to the smallest value decided without edge pairs (the gap wants the minimum only).
+    """
+    k = ids.shape[0]
+    nv = V.shape[0]
+    nf = normals.shape[0]
+    n_shared = nf + 3 + corners.shape[0]
+    shared = np.zeros((n_shared, 3))
+    shared[:nf] = normals
+    for c in range(3):
+        shared[nf + c, c] = 1.0
+    shared[nf + 3:] = corners
+    rover_lo = np.full(n_shared, np.inf)
+    rover_hi = np.full(n_shared, -np.inf)
+    for i in range(nv):
+        for a in range(n_shared):
+            val = V[i, 0] * shared[a, 0] + V[i, 1] * shared[a, 1] + V[i, 2] * shared[a, 2]
+            rover_lo[a] = min(rover_lo[a], val)
+            rover_hi[a] = max(rover_hi[a], val)
+    sep = np.empty(k)
+    depth = np.empty(k)
+    rock_lo = np.empty(n_shared)
+    rock_hi = np.empty(n_shared)
+    on = np.empty(nv)
+    slack = np.empty(nv)
+    for q in range(k):
+        r = ids[q]
+        rock_lo[:] = np.inf
+        rock_hi[:] = -np.inf
+        # Deepest rock vertex inside the rover, from the same extents as the separations, so
+        # that a vertex poking through a face gives exactly minus that face's separation.
+        rock_in_rover = -np.inf
+        for p in range(vert_start[r], vert_start[r] + vert_count[r]):
+            inner = np.inf
+            for a in range(n_shared):
+                val = verts[p, 0] * shared[a, 0] + verts[p, 1] * shared[a, 1] + verts[p, 2] * shared[a, 2]
+                rock_lo[a] = min(rock_lo[a], val)
+                rock_hi[a] = max(rock_hi[a], val)
+                if a < nf:
+                    inner = min(inner, rover_hi[a] - val)
+            rock_in_rover = max(rock_in_rover, inner)
+        s = -np.inf
+        for a in range(n_shared):
+            s = max(s, max(rock_lo[a] - rover_hi[a], rover_lo[a] - rock_hi[a]))
+        slack[:] = np.inf
+        for row in range(axis_start[r], axis_start[r] + axis_count[r]):
+            lo, hi = axes[row, 3], axes[row, 4]
+            on_lo, on_hi = np.inf, -np.inf
+            for i in range(nv):
+                on[i] = V[i, 0] * axes[row, 0] + V[i, 1] * axes[row, 1] + V[i, 2] * axes[row, 2]
+                on_lo = min(on_lo, on[i])
+                on_hi = max(on_hi, on[i])
+                slack[i] = min(slack[i], min(hi - on[i], on[i] - lo))
+            s = max(s, max(lo - on_hi, on_lo - hi))
+        rover_in_rock = -np.inf
+        for i in range(nv):
+            rover_in_rock = max(rover_in_rock, min(slack[i], V[i, 2] - rock_lo[nf + 2]))
+        sep[q] = s
+        depth[q] = max(rock_in_rover, rover_in_rock)
+
+    h = sep.copy()
+    undecided = np.empty(k, np.bool_)
+    decided_min = np.inf
+    for q in range(k):
+        undecided[q] = sep[q] < min(margin, -depth[q])
+        if not undecided[q]:
+            decided_min = min(decided_min, sep[q])
+    if tighten:
+        bound = min(bound, decided_min)
+    n_dirs = edges.shape[0]
+    dirs = np.empty((n_dirs, 3))
+    for e in range(n_dirs):
+        d = V[edges[e, 1]] - V[edges[e, 0]]
+        dirs[e] = d / np.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+    for q in range(k):
+        if not (undecided[q] and sep[q] < bound):
+            continue
+        r = ids[q]
+        edge_sep = -np.inf
+        for e in range(n_dirs):
+            for w in range(edge_start[r], edge_start[r] + edge_count[r]):
+                ax, ay, az = _unit_cross(dirs[e], rock_edges[w], parallel_tol)
+                p_lo, p_hi = np.inf, -np.inf
+                for p in range(vert_start[r], vert_start[r] + vert_count[r]):
+                    val = verts[p, 0] * ax + verts[p, 1] * ay + verts[p, 2] * az
+                    p_lo = min(p_lo, val)
+                    p_hi = max(p_hi, val)
+                v_lo, v_hi = np.inf, -np.inf
+                for i in range(nv):
+                    val = V[i, 0] * ax + V[i, 1] * ay + V[i, 2] * az
+                    v_lo = min(v_lo, val)
+                    v_hi = max(v_hi, val)
+                edge_sep = max(edge_sep, max(p_lo - v_hi, v_lo - p_hi))
+        h[q] = max(sep[q], min(min(edge_sep, margin), -depth[q]))
+    return h
