@@ -271,6 +271,63 @@ def test_rover_settled_at_a_random_position_on_rocks_is_at_rest_in_contact_held_
     assert np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2]
 
 
+def test_pivot_is_none_over_the_supports_and_otherwise_the_nearest_edge_turning_the_com_down():
+    from hop_sim.terrain import _pivot
+    tri = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    assert _pivot(np.array([0.2, 0.2, 0.5]), tri) is None
+    # Beyond the hypotenuse: the pivot line is that edge, turned so the centre of mass drops.
+    com = np.array([0.8, 0.8, 0.5])
+    point, axis = _pivot(com, tri)
+    assert abs(axis @ np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)) == pytest.approx(1.0)
+    assert np.cross(axis, com - point)[2] < 0.0
+    # Beyond a corner: a horizontal axis square to the corner-to-com direction.
+    com = np.array([-0.5, -0.5, 0.5])
+    point, axis = _pivot(com, tri)
+    assert point == pytest.approx(tri[0]) and axis[2] == 0.0 and axis @ [1.0, 1.0, 0.0] == pytest.approx(0.0)
+    assert np.cross(axis, com - point)[2] < 0.0
+    # One support: a point pivot.
+    point, axis = _pivot(np.array([0.3, 0.0, 0.5]), tri[:1])
+    assert point == pytest.approx(tri[0]) and abs(axis[1]) == pytest.approx(1.0)
+
+
+def test_contact_points_of_a_tilted_cube_on_the_ground_are_its_footprint():
+    cube = ConvexPolyhedron.cube(0.2)
+    # Resting on an edge along y, pressed 1 mm in: the footprint is a 0.2 m long strip.
+    tilted = cube.transformed(Rotation.from_rotvec([0.0, 0.3, 0.0]).as_matrix(), [0.0, 0.0, 0.0])
+    low = tilted.vertices[:, 2].min()
+    pressed = cube.transformed(Rotation.from_rotvec([0.0, 0.3, 0.0]).as_matrix(), [0.0, 0.0, -low - 1e-3])
+    pts = FlatTerrain().contact_points(pressed)
+    assert np.all(pts[:, 2] <= 1e-15)
+    assert np.ptp(pts[:, 1]) == pytest.approx(0.2)
+    assert len(pts) == 6  # two cube vertices below ground and four edge crossings
+
+
+@pytest.mark.parametrize("preset", ["rocks_3_4cm", "rocks_9_10cm"])
+def test_quasi_static_settling_ends_in_static_equilibrium_without_integrating(preset, monkeypatch):
+    sc = scenario.build(config.load(overrides=[f"terrain.preset={preset}"]))
+    sim = sc.simulation
+
+    def no_dynamics(*_):
+        raise AssertionError("the dynamic settle ran")
+
+    rng = np.random.default_rng(5)
+    rested = 0
+    for x, y, yaw in rng.uniform([-0.7, -0.7, 0.0], [0.7, 0.7, 2 * math.pi], (6, 3)):
+        monkeypatch.setattr(sim, "settle", no_dynamics)
+        try:
+            state = settled_state(sc, x, y, yaw)
+        except AssertionError:
+            continue  # a start the quasi-static path hands over (checked elsewhere)
+        rested += 1
+        _, force, moment, _, _ = sim.contact_state(state)
+        weight = sim.model.mass_kg * 1e-4
+        assert force[2] == pytest.approx(weight, rel=1e-6)
+        assert np.abs(moment[:2]).max() < 1e-6 * weight * sim.hull_radius_m
+        assert np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2]
+        assert np.hypot(state[0] - x, state[1] - y) < 0.1
+    assert rested >= 4
+
+
 @pytest.mark.parametrize("x, y, key", [(0.9, 0.0, "start.x_m"), (0.0, -1.5, "start.y_m"),
                                        (math.nan, 0.0, "start.x_m")])
 def test_settling_off_the_terrain_raises_naming_the_start_key(x, y, key):

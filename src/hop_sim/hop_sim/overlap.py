@@ -35,7 +35,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "pair_elements"]
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "overlap_vertices", "pair_elements", "separations"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
 VERTICAL_TOL = 1e-12
@@ -270,18 +270,22 @@ def _area_centroid(poly, m):
 
 
 @_jit
-def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
-    """Contact elements of the rover ``r*`` with the rock ``b*`` (both in the terrain frame).
-
-    Returns ``(centers (k, 3), area (k,), depth (k,), normal (3,))``; ``k = 0`` when they do not
-    overlap with volume.
-    """
-    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]))
+def _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
+    """Step 1: the overlap as ``(V, idx, start, count, N, O, on_body, nf)``, ``nf = 0`` if none."""
     clip_body = bN.shape[0] >= rN.shape[0]
     if clip_body:
         tV, tF, tC, tN, tO, cN, cO = bV, bF, bC, bN, bO, rN, rO
     else:
         tV, tF, tC, tN, tO, cN, cO = rV, rF, rC, rN, rO, bN, bO
+    V = tV.copy()
+    idx, start, count = _flatten(tF, tC)
+    N = tN.copy()
+    O = tO.copy()
+    onb = np.full(tN.shape[0], clip_body)
+    nf = tN.shape[0]
+    for a in range(3):
+        if rV[:, a].min() >= bV[:, a].max() or bV[:, a].min() >= rV[:, a].max():
+            return V, idx, start, count, N, O, onb, 0
     # Planes the target lies wholly beyond mean no overlap; planes it lies wholly within cut nothing.
     n_planes = cN.shape[0]
     cut_by = np.zeros(n_planes, np.bool_)
@@ -291,21 +295,37 @@ def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
             s = tV[i, 0] * cN[j, 0] + tV[i, 1] * cN[j, 1] + tV[i, 2] * cN[j, 2] - cO[j]
             lo, hi = min(lo, s), max(hi, s)
         if lo >= 0.0:
-            return empty
+            return V, idx, start, count, N, O, onb, 0
         cut_by[j] = hi > 0.0
-    V = tV.copy()
-    idx, start, count = _flatten(tF, tC)
-    N = tN.copy()
-    O = tO.copy()
-    onb = np.full(tN.shape[0], clip_body)
-    nf = tN.shape[0]
     for j in range(n_planes):
         if not cut_by[j]:
             continue
         V, idx, start, count, N, O, onb, nf = _cut(V, idx, start[:nf], count[:nf], N[:nf], O[:nf],
                                                    onb[:nf], cN[j], cO[j], not clip_body)
         if nf == 0:
-            return empty
+            break
+    return V, idx, start, count, N, O, onb, nf
+
+
+@_jit
+def overlap_vertices(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
+    """The vertices (k, 3) of the overlap of the rover ``r*`` and the rock ``b*`` (none if they
+    do not overlap with volume): for a shallow overlap, the corners of the contact patch."""
+    V, _, _, _, _, _, _, nf = _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO)
+    return V if nf > 0 else np.zeros((0, 3))
+
+
+@_jit
+def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
+    """Contact elements of the rover ``r*`` with the rock ``b*`` (both in the terrain frame).
+
+    Returns ``(centers (k, 3), area (k,), depth (k,), normal (3,))``; ``k = 0`` when they do not
+    overlap with volume.
+    """
+    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]))
+    V, idx, start, count, N, O, onb, nf = _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO)
+    if nf == 0:
+        return empty
 
     # Step 2: the contact normal.
     area_vec = np.zeros((nf, 3))

@@ -72,13 +72,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import root
+from scipy.optimize import brentq, root
+from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
 from .attitude import quat_from_rotvec, rotation_matrix
 from .dynamics import STATE_SIZE
 from .geometry import ContactElements, ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
-from .overlap import separations
+from .overlap import overlap_vertices, separations
 
 if TYPE_CHECKING:
     import trimesh
@@ -95,6 +96,12 @@ class FlatTerrain:
 
     def elements(self, hull: ConvexPolyhedron) -> ContactElements:
         return ground_contact_elements(hull, GROUND_ID)
+
+    def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
+        """The vertices (k, 3) of the part of ``hull`` below the ground: for a shallow overlap,
+        the corners of the contact patch."""
+        below = hull.clipped_by_halfspace(_UP, 0.0)
+        return np.zeros((0, 3)) if below is None else below.vertices
 
     def gap(self, vertices: NDArray[np.float64]) -> float:
         """Height of the rover's lowest vertex above the ground (m); the lowest point of a
@@ -154,6 +161,17 @@ _LOWERING_STEPS = 200
 _HEIGHT_STEP_M = 1e-4
 _TILT_STEP_RAD = 1e-3
 _STATIC_REACH = 100.0
+_STATIC_RESIDUAL = 1e-8
+# Quasi-static settling (`_tip_to_rest`): clearance kept at the pivot while the rover turns
+# about it, depth pressed in to read the contact points, the angle step of the search for the
+# next contact (the rover's far corner moves about 1 mm per step) and its resolution, the
+# largest turn about one pivot, and how many pivots before the dynamic settle takes over.
+_PIVOT_LIFT_M = 1e-10
+_PROBE_DEPTH_M = 1e-8
+_PIVOT_STEP_RAD = 5e-3
+_PIVOT_TOL_M = 1e-10
+_PIVOT_MAX_RAD = 0.5 * math.pi
+_PIVOTS = 24
 _UP = np.array([0.0, 0.0, 1.0])
 _EYE = np.eye(3)
 
@@ -497,15 +515,32 @@ class RockTerrain:
         it overlaps: the rocks whose bounding boxes overlap the hull's and whose separation
         (``gap``) is negative, each decomposed by ``polyhedron_contact_elements``."""
         parts = [ground_contact_elements(hull, GROUND_ID)]
+        parts += [polyhedron_contact_elements(hull, self.rock(k), k) for k in self._overlapping(hull)]
+        return ContactElements.concatenate([p for p in parts if len(p)])
+
+    def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
+        """The vertices (k, 3) of the overlaps of ``hull`` with the ground and the rocks: for a
+        shallow overlap, the corners of the contact patches."""
+        below = hull.clipped_by_halfspace(_UP, 0.0)
+        parts = [np.zeros((0, 3)) if below is None else below.vertices]
+        for k in self._overlapping(hull):
+            rock = self.rock(k)
+            parts.append(overlap_vertices(hull._vertices, hull._face_index, hull._face_count, hull._normals,
+                                          hull._offsets, rock._vertices, rock._face_index, rock._face_count,
+                                          rock._normals, rock._offsets))
+        return np.concatenate(parts)
+
+    def _overlapping(self, hull: ConvexPolyhedron) -> list[int]:
+        """The rocks ``hull`` overlaps: bounding boxes overlapping, separation negative."""
         V = hull.vertices
         lo, hi = V.min(axis=0), V.max(axis=0)
         ids = self._near(lo, hi, 0.0)
         ids = ids[self._lower_bounds(ids, lo, hi, hull.normals, hull.offsets) < 0.0]
-        if len(ids):
-            normals, _, corners, edges = self._rover_planes(V)
-            h = self._separations(ids, V, normals, corners, edges, 0.0, False)
-            parts += [polyhedron_contact_elements(hull, self.rock(int(k)), int(k)) for k in ids[h < 0.0]]
-        return ContactElements.concatenate([p for p in parts if len(p)])
+        if len(ids) == 0:
+            return []
+        normals, _, corners, edges = self._rover_planes(V)
+        h = self._separations(ids, V, normals, corners, edges, 0.0, False)
+        return [int(k) for k in ids[h < 0.0]]
 
     def gap(self, vertices: NDArray[np.float64]) -> float:
         """Signed separation (m) of the rover's convex hull from the terrain, capped at
@@ -732,20 +767,27 @@ def export_terrain_mesh(terrain: FlatTerrain | RockTerrain, path: str | pathlib.
 # --- placing the rover ---------------------------------------------------------------------
 
 def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float = 0.0, *,
-                  drop_m: float = 0.0, max_time_s: float = 3000.0) -> NDArray[np.float64]:
+                  drop_m: float = 0.0, max_time_s: float = 3000.0, dynamic: bool = False) -> NDArray[np.float64]:
     """The rover at rest on the terrain at (x, y), turned by ``yaw`` about +z: state (13,).
 
     ``scenario_or_simulation``: a ``scenario.Scenario`` or a ``simulate.HopSimulation``.
 
     1. The rover, level, is lowered until its hull is ``drop_m`` above the first terrain body
        under it (stepping down by the gap, which never exceeds the true distance).
-    2. Released at rest, it is integrated with the model as it is (``HopSimulation.settle``)
-       until at rest in contact by the hop's rest test (``hop.settle_speed_m_s`` for
-       ``hop.settle_time_s``): it has tipped onto the rocks that will hold it.
-    3. The model barely damps the small bounce left on those rocks (eq. 9 scales the damping
-       with the depth, here a fraction of a millimetre), which would take many minutes to
-       die out, so the pose is finished statically: height and tilt are adjusted until the
-       springs (eq. 8) carry the weight with no tilting moment.
+    2. It tips onto the bodies that will hold it. By default quasi-statically
+       (``_tip_to_rest``): it turns about its support, a point or an edge, the way gravity
+       pulls it until it touches something new, and again, until its centre of mass is over
+       the polygon of its supports. That is the path of a slow tip with friction holding the
+       supports, with no bounce: the paper places its rover at rest, and how it came to rest is
+       not part of its study. With ``dynamic=True``, or if the quasi-static path finds no rest
+       (a support that friction cannot hold, no next contact, too many pivots), the rover is
+       released at rest and integrated with the model as it is (``HopSimulation.settle``) until
+       at rest in contact by the hop's rest test (``hop.settle_speed_m_s`` for
+       ``hop.settle_time_s``).
+    3. The pose is finished statically: height and tilt are adjusted until the springs
+       (eq. 8) carry the weight with no tilting moment. (Integrating that last part would
+       take minutes: eq. 9 scales the damping with the depth, here a fraction of a
+       millimetre, and barely damps the small bounce left on the rocks.)
 
     The state returned has zero velocity and body rate. Friction holds the rover there (its
     tangential load is below ``mu`` times the normal load); the regularised friction of
@@ -753,7 +795,7 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
 
     Raises ``ValueError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` for a
     position off the terrain (the hull must fit on the plane) or a non-finite value, and
-    ``simulate.SimulationError`` if the rover is not at rest after ``max_time_s``.
+    ``simulate.SimulationError`` if the dynamic settle is not at rest after ``max_time_s``.
     """
     sim = getattr(scenario_or_simulation, "simulation", scenario_or_simulation)
     terrain = sim.terrain
@@ -778,11 +820,143 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
         if gap - drop_m <= _LOWERING_TOL_M:
             break
         state[2] -= gap - drop_m
+    if not dynamic and drop_m == 0.0:
+        tipped = _tip_to_rest(sim, state)
+        if tipped is not None:
+            static = _static_pose(sim, tipped)
+            if static is not tipped and _held_by_friction(sim, static):
+                return static
     rest = sim.settle(state, max_time_s)
     rest[3:6] = 0.0
     rest[10:13] = 0.0
     return _static_pose(sim, rest)
 
+
+def _held_by_friction(sim, state: NDArray[np.float64]) -> bool:
+    """Whether friction can hold the springs' load at ``state``: its horizontal part below
+    ``mu`` times its vertical part (at rest the springs alone act; friction must cancel the
+    horizontal part)."""
+    force = sim.contact_state(state)[1]
+    return bool(np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2])
+
+
+def _tip_to_rest(sim, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The rover of ``state`` (just touching the terrain, at rest) tipped quasi-statically
+    onto supports that hold it, or ``None`` if that path ends nowhere (see ``settled_state``).
+
+    Each step reads the supports, the corners of the contact patches of the rover's hull grown
+    about its centre of mass until each face has moved out by at least ``_PROBE_DEPTH_M`` (so
+    that contacts on the rover's sides count, and pivots left ``_PIVOT_LIFT_M`` clear). If the centre of mass, seen from above, is inside their convex
+    hull (by more than ``_PIVOT_TOL_M``), the rover rests. Otherwise it pivots about the
+    point of that hull nearest the centre of mass: about the support there, or about the hull
+    edge there, lifted ``_PIVOT_LIFT_M`` so that the pivot itself reads as clear, in the sense
+    that lowers the centre of mass. It turns by the smallest angle at which the gap closes:
+    stepping by ``_PIVOT_STEP_RAD``, then bisecting down to ``_PIVOT_TOL_M`` of motion.
+    """
+    hull_vertices = sim.model.hull_vertices
+    grow = 1.0 + _PROBE_DEPTH_M / float(sim.hull.offsets.min())
+    h = sim.hull
+    probe = ConvexPolyhedron._trusted(h.vertices * grow, h._face_index, h._face_count, h.normals, h.offsets * grow)
+    for _ in range(_PIVOTS):
+        supports = sim.terrain.contact_points(probe.transformed(rotation_matrix(state[6:10]), state[0:3]))
+        if len(supports) == 0:
+            return None
+        pivot = _pivot(state[0:3], supports)
+        if pivot is None:
+            return state
+        point, axis = pivot
+        point = point + _PIVOT_LIFT_M * _UP
+        lifted = state.copy()
+        lifted[2] += _PIVOT_LIFT_M
+        base = Rotation.from_quat(lifted[6:10])
+        arm = lifted[0:3] - point
+        reach = float(np.linalg.norm(np.cross(hull_vertices @ base.as_matrix().T + arm, axis), axis=1).max())
+
+        def turned(phi: float) -> NDArray[np.float64]:
+            turn = Rotation.from_rotvec(phi * axis)
+            out = lifted.copy()
+            out[0:3] = point + turn.apply(arm)
+            out[6:10] = (turn * base).as_quat()
+            return out
+
+        lo, hi = 0.0, None
+        while lo < _PIVOT_MAX_RAD:
+            phi = min(lo + _PIVOT_STEP_RAD, _PIVOT_MAX_RAD)
+            if sim.gap(turned(phi)) < 0.0:
+                hi = phi
+                break
+            lo = phi
+        if hi is None:
+            return None
+        while (hi - lo) * reach > _PIVOT_TOL_M:
+            mid = 0.5 * (lo + hi)
+            if sim.gap(turned(mid)) < 0.0:
+                hi = mid
+            else:
+                lo = mid
+        state = turned(lo)
+    return None
+
+
+def _pivot(com: NDArray[np.float64], supports: NDArray[np.float64]):
+    """``None`` if ``com`` is over the convex hull of ``supports`` (k, 3) seen from above;
+    else ``(point, unit axis)``: the line through the hull's nearest point to ``com`` about
+    which gravity (along -z) turns the rover, along the hull edge there or, at a hull corner,
+    horizontal and square to the corner-to-``com`` direction."""
+    xy = supports[:, :2]
+    c = com[:2]
+    ring = _ring(xy)
+    if len(ring) >= 3:
+        a, b = xy[ring], xy[np.roll(ring, -1)]
+        edge = b - a
+        rel = c - a
+        inside = (edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]) / np.linalg.norm(edge, axis=1)
+        if inside.min() > _PIVOT_TOL_M:
+            return None
+    elif len(ring) == 1:
+        ring = np.repeat(ring, 2)
+    ends = supports[ring], supports[np.roll(ring, -1)]
+    best = (math.inf, None)
+    for p, q in zip(*ends):
+        d = q[:2] - p[:2]
+        length2 = float(d @ d)
+        t = 0.0 if length2 == 0.0 else min(max(float((c - p[:2]) @ d) / length2, 0.0), 1.0)
+        near = p[:2] + t * d
+        dist = float(np.hypot(*(c - near)))
+        if dist < best[0]:
+            best = (dist, (p, q, t))
+    p, q, t = best[1]
+    if 0.0 < t < 1.0:
+        axis = _unit(q - p)
+        point = p
+    else:
+        point = p if t == 0.0 else q
+        away = np.array([c[0] - point[0], c[1] - point[1], 0.0])
+        axis = np.cross(_UP, away)
+        size = np.linalg.norm(axis)
+        axis = axis / size if size > 0.0 else np.array([1.0, 0.0, 0.0])
+    # Turn the way that lowers the centre of mass: d(com_z)/dphi = (axis x (com - point))_z < 0.
+    if np.cross(axis, com - point)[2] > 0.0:
+        axis = -axis
+    return point, axis
+
+
+def _ring(xy: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Indices of the convex hull of points ``xy`` (k, 2), counter-clockwise; for points that
+    span no area, the two extremes along their spread (or one index for a single point)."""
+    spread = xy - xy.mean(axis=0)
+    if len(xy) >= 3:
+        sv = np.linalg.svd(spread, compute_uv=False)
+        if sv[1] > 1e-9 * max(sv[0], 1e-300) and sv[1] > _PIVOT_TOL_M:
+            try:
+                return ConvexHull(xy).vertices
+            except QhullError:
+                pass
+    if len(xy) == 1 or np.abs(spread).max() <= _PIVOT_TOL_M:
+        return np.array([0])
+    direction = np.linalg.svd(spread, full_matrices=False)[2][0]
+    along = spread @ direction
+    return np.array([int(np.argmin(along)), int(np.argmax(along))])
 
 
 def _static_pose(sim, rest: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -805,8 +979,24 @@ def _static_pose(sim, rest: NDArray[np.float64]) -> NDArray[np.float64]:
         return [(force[2] + weight) / scale, moment[0] / (scale * sim.hull_radius_m),
                 moment[1] / (scale * sim.hull_radius_m)]
 
-    solution = root(residual, np.zeros(3), method="hybr")
-    if not (solution.success and np.abs(solution.x).max() < _STATIC_REACH):
+    # First the height alone, where the springs carry the weight (the vertical load grows with
+    # the depth), a start from which the full search converges: pressed just into a rock's
+    # tip, a rover feels almost nothing, and a Newton step from there overshoots.
+    def lift(dz):
+        return residual(np.array([dz, 0.0, 0.0]))[0]
+
+    step, start = 1e-9 / _HEIGHT_STEP_M, lift(0.0)
+    side = -1.0 if start < 0.0 else 1.0
+    for _ in range(60):
+        if (lift(side * step) > 0.0) != (start > 0.0):
+            break
+        step *= 2.0
+    else:
+        return rest
+    dz = brentq(lift, 0.0, side * step, xtol=1e-12 / _HEIGHT_STEP_M) if start != 0.0 else 0.0
+    solution = root(residual, np.array([dz, 0.0, 0.0]), method="hybr")
+    if not (solution.success and np.abs(solution.x).max() < _STATIC_REACH
+            and np.abs(residual(solution.x)).max() < _STATIC_RESIDUAL):
         return rest
     static = pose(solution.x)
     return static if sim.gap(static) < 0.0 else rest
