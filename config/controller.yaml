@@ -5,7 +5,14 @@ controller:
     beta_max_rad_s2: 1000.0      # refuse plans above this
     omega_f0_rad_s: 523.5987755982989   # wheel speed before each hop (5000 rpm)
     t_c_s: 0.05                  # brake duration
-    g_m_s2: 1.0e-4               # local gravity for eq. 31
+    g_m_s2: 1.0e-4               # local gravity for eq. 31 (and the shooting planner's uniform field)
     calibration_radius_m: 1.0    # drop the calibration beyond this distance
     hop_timeout_s: 120.0
-    method: paper
+    method: paper                # default planner: paper (eq. 31) or shooting (integrated flight)
+    gravity:                     # the field the shooting planner flies in: give it the simulator's
+      model: uniform             # uniform (g_m_s2 along -z) or point_mass
+      body: none                 # point_mass preset: none, kamooalewa, ryugu, bennu
+      gm_m3_s2: 0.0              # point_mass with body none: GM, radius, spin period
+      radius_m: 0.0
+      spin_period_s: 0.0
+      latitude_deg: 90.0         # where the terrain sits; 90 = north pole

@@ -61,6 +61,19 @@ def test_plan_hop_calibrates_with_a_trial_hop_and_lands_near_the_target(stack, p
     assert second["achieved_distance"] == "nan"  # not executed
 
 
+def test_the_shooting_method_gives_eq_31s_beta_in_uniform_gravity(stack, processes):
+    # Same calibration (the second request makes no trial hop), flat ground, uniform gravity:
+    # the integrated flight is eq. 31's parabola, so the two methods agree to the integrator's
+    # precision (measured: 1e-14 relative).
+    paper, shooting = _client(stack, processes, "plan", "2.0", "plan", "2.0", "using", "shooting")
+    assert paper["success"] and shooting["success"], (paper["reason"], shooting["reason"])
+    assert paper["trial_hop_performed"] and not shooting["trial_hop_performed"]
+    assert shooting["beta"] == pytest.approx(paper["beta"], rel=1e-9)
+    assert shooting["predicted_flight_time"] == pytest.approx(paper["predicted_flight_time"], rel=1e-9)
+    assert shooting["k"] == paper["k"]
+    assert shooting["planned_heading"] == pytest.approx(paper["planned_heading"], abs=1e-9)
+
+
 def test_bad_requests_answer_false_with_a_reason_and_the_node_keeps_serving(stack, processes):
     replies = _client(stack, processes, "plan", "-1", "plan", "nan", "plan", "inf", "plan", "1e9",
                       "method", "bogus", "plan", "0.5")
@@ -88,6 +101,8 @@ def test_a_subscriber_that_starts_after_a_takeoff_still_receives_it(stack, proce
     (SIMULATOR, ["-p", "terrain.preset:=moon"], "simulator: terrain.preset = 'moon'"),
     (CONTROLLER, ["-p", "beta_trail:=3.0"], "controller: unknown parameter for node 'controller': beta_trail"),
     (CONTROLLER, ["-p", "g_m_s2:=-1.0"], "controller: g_m_s2 = -1.0: must be a finite number > 0"),
+    (CONTROLLER, ["-p", "gravity.model:=point_mass", "-p", "gravity.body:=vesta"],
+     "controller: gravity.body = 'vesta': must be none, kamooalewa, ryugu, bennu"),
 ])
 def test_a_bad_parameter_at_start_is_one_line_naming_it_and_a_non_zero_exit(ros_env, processes, exe, args, message):
     proc = processes.start([exe, "--ros-args", *args], ros_env)

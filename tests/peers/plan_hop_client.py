@@ -1,10 +1,10 @@
 """A separate ROS 2 process for the node tests; prints one JSON line per step.
 
-    plan_hop_client.py plan D [execute] ... | method NAME | takeoffs
+    plan_hop_client.py plan D [execute] [using NAME] ... | method NAME | takeoffs
 
-`plan D [execute]`: call /plan_hop with target D (m); `method NAME`: call with target 1 m and
-that method; `takeoffs`: subscribe to /hop/takeoff (transient_local) and report what arrives
-within 5 s.
+`plan D [execute] [using NAME]`: call /plan_hop with target D (m), with planner NAME if given;
+`method NAME`: call with target 1 m and that method; `takeoffs`: subscribe to /hop/takeoff
+(transient_local) and report what arrives within 5 s.
 """
 
 import json
@@ -65,6 +65,9 @@ def main(argv: list[str]) -> None:
                 if i < len(argv) and argv[i] == "execute":
                     request.execute = True
                     i += 1
+                if i < len(argv) and argv[i] == "using":
+                    request.method = argv[i + 1]
+                    i += 2
             elif word == "method":
                 request = PlanHop.Request(target_distance=1.0, method=argv[i + 1])
                 i += 2

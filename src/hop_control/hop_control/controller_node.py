@@ -4,13 +4,22 @@ On a request it checks the target, and if it holds no calibration valid where th
 (none yet, or the rover has moved farther than ``calibration_radius_m`` from where it was
 made) it commands a trial hop at ``beta_trial_rad_s2`` through the simulator's
 ``/simulator/execute_hop`` action, waits for its take-off, and calibrates k = v_h / beta_trial
-(eq. 30). Then eq. 31 with the trial's theta_h and ``g_m_s2`` gives v_h and beta = v_h / k;
-with ``execute`` it commands the real hop and reports the first-touchdown distance. A request
-it cannot meet comes back with success = false and the reason, and the node keeps serving.
+(eq. 30). Then the request's ``method`` (empty: the ``method`` parameter) gives beta:
+``"paper"``, eq. 31 with the trial's theta_h and ``g_m_s2``, beta = v_h / k; or
+``"shooting"``, the beta whose ballistic flight, integrated in the gravity field and frame the
+``gravity.*`` parameters describe, lands at the target (``planner.plan_hop_shooting``; it flies
+from where the rover rests, at the trial's take-off height, along the planned heading). With
+``execute`` it commands the real hop and reports the first-touchdown distance. A request it
+cannot meet comes back with success = false and the reason, and the node keeps serving.
 
 Parameters: ``beta_trial_rad_s2`` (20), ``beta_max_rad_s2`` (1000), ``omega_f0_rad_s``
 (5000 rpm), ``t_c_s`` (0.05), ``g_m_s2`` (1e-4), ``calibration_radius_m`` (1.0),
-``hop_timeout_s`` (wall time allowed per commanded hop, 120), ``method`` ("paper").
+``hop_timeout_s`` (wall time allowed per commanded hop, 120), ``method`` ("paper"), and the
+gravity model for ``"shooting"``, named and validated as the simulator's configuration keys
+(``hop_sim.config``): ``gravity.model`` ("uniform": ``g_m_s2`` along -z; or "point_mass"),
+``gravity.body`` ("none", or a preset of ``hop_sim.gravity.BODIES``), ``gravity.gm_m3_s2``,
+``gravity.radius_m``, ``gravity.spin_period_s`` and ``gravity.latitude_deg`` (90). Give the
+controller the simulator's gravity for the shooting planner to aim in the simulated field.
 """
 
 from __future__ import annotations
@@ -23,21 +32,25 @@ from rclpy.action import ActionClient
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rcl_interfaces.msg import ParameterDescriptor
 
 from hop_msgs.action import ExecuteHop
 from hop_msgs.msg import BrakeCommand, RoverState
 from hop_msgs.srv import PlanHop
+
+from hop_sim import config, scenario
 from hop_sim.attitude import rotation_matrix
 from hop_sim.node_main import reject_unknown_parameters, run_node
 
-from .planner import Calibration, PlanError, calibrate, choose_direction, plan_hop
+from .planner import METHODS, Calibration, PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting
 
-METHODS = ("paper",)
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
 PARAMETERS = {"beta_trial_rad_s2": 20.0, "beta_max_rad_s2": 1000.0,
               "omega_f0_rad_s": 5000.0 * 2.0 * math.pi / 60.0, "t_c_s": 0.05, "g_m_s2": 1.0e-4,
               "calibration_radius_m": 1.0, "hop_timeout_s": 120.0}
+GRAVITY_KEYS = ("gravity.model", "gravity.body", "gravity.gm_m3_s2", "gravity.radius_m",
+                "gravity.spin_period_s", "gravity.latitude_deg")
 
 
 class ControllerNode(Node):
@@ -51,6 +64,12 @@ class ControllerNode(Node):
                 raise ValueError(f"{key} = {self.p[key]!r}: must be a finite number > 0")
         if self.default_method not in METHODS:
             raise ValueError(f"method = {self.default_method!r}: must be one of {', '.join(METHODS)}")
+        # Typed as the simulator types them (an integer GM is a number), then validated by the
+        # same code, so a bad value is the simulator's one-line message naming the key.
+        dynamic = ParameterDescriptor(dynamic_typing=True)
+        gravity = {key: self.declare_parameter(key, config.DEFAULTS[key], dynamic).value for key in GRAVITY_KEYS}
+        self.gravity = scenario.gravity_from_config(
+            config.merge({**gravity, "gravity.g_m_s2": self.p["g_m_s2"]}))
         reject_unknown_parameters(self)
         group = ReentrantCallbackGroup()
         self.calibration: Calibration | None = None
@@ -122,11 +141,19 @@ class ControllerNode(Node):
                 trial = self._hop(pair, sign, self.p["beta_trial_rad_s2"])
                 t = trial.takeoff
                 self.calibration = calibrate(t.v_h, self.p["beta_trial_rad_s2"], t.theta_h,
-                                             t.position.x, t.position.y)
+                                             t.position.x, t.position.y, t.position.z)
                 response.trial_hop_performed = True
+                if trial.success:
+                    # The rover now rests where the trial hop settled: the real hop starts there.
+                    x, y = trial.settled.position.x, trial.settled.position.y
             cal = self.calibration
-            plan = plan_hop(request.target_distance, cal, self.p["g_m_s2"], self.p["beta_max_rad_s2"],
-                            self.p["omega_f0_rad_s"], self.p["t_c_s"])
+            if method == "shooting":
+                plan = plan_hop_shooting(request.target_distance, cal, self.gravity, self.p["beta_max_rad_s2"],
+                                         self.p["omega_f0_rad_s"], self.p["t_c_s"], heading,
+                                         position_m=(x, y, cal.z_m))
+            else:
+                plan = plan_hop(request.target_distance, cal, self.p["g_m_s2"], self.p["beta_max_rad_s2"],
+                                self.p["omega_f0_rad_s"], self.p["t_c_s"])
             response.beta, response.k = plan.beta_rad_s2, cal.k_m_s
             response.predicted_v_h, response.predicted_theta_h = plan.v_h_m_s, plan.theta_h_rad
             response.predicted_flight_time, response.planned_heading = plan.flight_time_s, heading

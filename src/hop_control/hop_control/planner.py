@@ -5,6 +5,17 @@
   speed for a target is v_h = sqrt(d_h g / sin(2 theta_h)) with the trial's theta_h;
 - beta = v_h / k.
 
+Two methods give beta (``METHODS``): ``"paper"`` is eqs. 31 and 30 as the paper writes them,
+with a given local g. ``"shooting"`` keeps eq. 30 and the trial's theta_h but replaces eq. 31:
+it integrates the centre of mass's ballistic flight in the actual gravity field and frame
+(``hop_sim.ballistic``: point-mass gravity, Coriolis and centrifugal terms of the spinning
+asteroid; uniform gravity is the flat case) and solves range(beta) = target by ``brentq``. The
+take-off velocity is k beta at theta_h above the plane perpendicular to the local vertical
+(against gravity, as ``hop_sim.simulate`` measures theta_h), along the heading in the terrain
+frame; the flight lands where the centre of mass comes back down to its take-off height (or to
+a given ``landing_height_m``) above the terrain plane, and the range is the horizontal distance
+from the take-off point. With uniform gravity and the take-off height, that is eq. 31 exactly.
+
 Which way the rover hops follows from the wheel pair and the sign of its spin (see
 `hop_sim.flywheel`): braking a pair spinning along +axis turns the shell about +axis, so the
 y pair at +omega hops along body +x and the x pair at +omega along body -y. A heading is
@@ -15,6 +26,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from hop_sim.ballistic import effective_acceleration, fly
+from hop_sim.gravity import GravityModel
+from hop_sim.simulate import up_direction
+
+METHODS = ("paper", "shooting")
 
 # (body direction of the hop [rad], wheel pair, sign of omega_f0)
 BODY_DIRECTIONS = ((0.0, "y", 1.0), (0.5 * math.pi, "x", -1.0),
@@ -34,6 +54,7 @@ class Calibration:
     x_m: float             # where it holds: the trial hop's take-off position
     y_m: float
     beta_trial_rad_s2: float
+    z_m: float = 0.0       # the trial's take-off height of the centre of mass
 
     def valid_at(self, x_m: float, y_m: float, radius_m: float) -> bool:
         return math.hypot(x_m - self.x_m, y_m - self.y_m) <= radius_m
@@ -48,35 +69,129 @@ class Plan:
 
 
 def calibrate(v_h_m_s: float, beta_trial_rad_s2: float, theta_h_rad: float, x_m: float,
-              y_m: float) -> Calibration:
+              y_m: float, z_m: float = 0.0) -> Calibration:
     """Eq. 30 from one trial hop."""
     if not (math.isfinite(v_h_m_s) and v_h_m_s > 0):
         raise PlanError(f"trial hop took off at v_h = {v_h_m_s!r} m/s: cannot calibrate k")
     if not beta_trial_rad_s2 > 0:
         raise PlanError(f"beta_trial = {beta_trial_rad_s2!r} rad/s^2: must be > 0")
-    return Calibration(v_h_m_s / beta_trial_rad_s2, theta_h_rad, x_m, y_m, beta_trial_rad_s2)
+    return Calibration(v_h_m_s / beta_trial_rad_s2, theta_h_rad, x_m, y_m, beta_trial_rad_s2, z_m)
 
 
-def plan_hop(target_distance_m: float, calibration: Calibration, g_m_s2: float,
-             beta_max_rad_s2: float, omega_f0_rad_s: float, t_c_s: float) -> Plan:
-    """Eqs. 31 and 30 for a target distance; raises PlanError with the reason."""
+def _check_target(target_distance_m: float) -> None:
     if not math.isfinite(target_distance_m):
         raise PlanError(f"target_distance = {target_distance_m!r}: must be a finite number")
     if target_distance_m <= 0:
         raise PlanError(f"target_distance = {target_distance_m!r} m: must be > 0")
-    s2 = math.sin(2.0 * calibration.theta_h_rad)
-    if not s2 > 1e-9:
-        raise PlanError(f"trial take-off angle {math.degrees(calibration.theta_h_rad):.2f} deg gives "
-                        "no ballistic range (sin 2 theta_h <= 0)")
-    v_h = math.sqrt(target_distance_m * g_m_s2 / s2)
-    beta = v_h / calibration.k_m_s
+
+
+def _check_beta(beta: float, target_distance_m: float, beta_max_rad_s2: float, omega_f0_rad_s: float,
+                t_c_s: float) -> None:
     if beta > beta_max_rad_s2:
         raise PlanError(f"beta = {beta:.4g} rad/s^2 needed for {target_distance_m:g} m exceeds "
                         f"beta_max = {beta_max_rad_s2:g} rad/s^2")
     if beta * t_c_s > abs(omega_f0_rad_s):
         raise PlanError(f"beta t_c = {beta * t_c_s:.4g} rad/s exceeds the wheel speed omega_f0 = "
                         f"{abs(omega_f0_rad_s):.4g} rad/s: the flywheel cannot supply the momentum")
+
+
+def _eq31_speed(target_distance_m: float, theta_h_rad: float, g_m_s2: float) -> float:
+    s2 = math.sin(2.0 * theta_h_rad)
+    if not s2 > 1e-9:
+        raise PlanError(f"trial take-off angle {math.degrees(theta_h_rad):.2f} deg gives "
+                        "no ballistic range (sin 2 theta_h <= 0)")
+    return math.sqrt(target_distance_m * g_m_s2 / s2)
+
+
+def plan_hop(target_distance_m: float, calibration: Calibration, g_m_s2: float,
+             beta_max_rad_s2: float, omega_f0_rad_s: float, t_c_s: float) -> Plan:
+    """Eqs. 31 and 30 for a target distance; raises PlanError with the reason."""
+    _check_target(target_distance_m)
+    v_h = _eq31_speed(target_distance_m, calibration.theta_h_rad, g_m_s2)
+    beta = v_h / calibration.k_m_s
+    _check_beta(beta, target_distance_m, beta_max_rad_s2, omega_f0_rad_s, t_c_s)
     return Plan(beta, v_h, calibration.theta_h_rad, 2.0 * v_h * math.sin(calibration.theta_h_rad) / g_m_s2)
+
+
+def takeoff_velocity(speed_m_s: float, theta_h_rad: float, heading_rad: float, gravity: GravityModel,
+                     position_m) -> np.ndarray:
+    """The take-off velocity (terrain frame) of speed ``speed_m_s`` at ``theta_h_rad`` above the
+    plane perpendicular to the local vertical at ``position_m``, along ``heading_rad`` (about +z
+    from +x, projected onto that plane)."""
+    up = up_direction(gravity, np.asarray(position_m, dtype=float))
+    along = np.array([math.cos(heading_rad), math.sin(heading_rad), 0.0])
+    along -= (along @ up) * up
+    along /= np.linalg.norm(along)
+    return speed_m_s * (math.cos(theta_h_rad) * along + math.sin(theta_h_rad) * up)
+
+
+def plan_hop_shooting(target_distance_m: float, calibration: Calibration, gravity: GravityModel,
+                      beta_max_rad_s2: float, omega_f0_rad_s: float, t_c_s: float, heading_rad: float,
+                      position_m=None, landing_height_m: float | None = None) -> Plan:
+    """The least beta whose integrated ballistic flight lands ``target_distance_m`` from the
+    take-off point.
+
+    The flight starts at ``position_m`` (the centre of mass at take-off, terrain frame; default:
+    the calibration's take-off point) with ``takeoff_velocity(k beta, theta_h, heading_rad)``
+    and ends where the centre of mass comes down to ``landing_height_m`` (default: its take-off
+    height), as ``hop_sim.ballistic.fly`` integrates it; its range is the horizontal distance
+    from the take-off point. On a spinning body the range need not grow with beta (an eastward
+    hop at the equator is lifted, flies long and is turned back west by the Coriolis term), so
+    beta is scanned upwards in steps of 10% from below eq. 31's value for the effective vertical
+    gravity (gravity plus centrifugal) at the take-off point, up to ``beta_max_rad_s2``, and
+    ``brentq`` refines the first step whose range reaches the target. Raises PlanError with the
+    reason when the range stops growing, or the flight stops coming down, short of the target.
+    """
+    _check_target(target_distance_m)
+    if not math.isfinite(heading_rad):
+        raise PlanError(f"heading = {heading_rad!r}: must be a finite number")
+    k, theta = calibration.k_m_s, calibration.theta_h_rad
+    r0 = np.array((calibration.x_m, calibration.y_m, calibration.z_m) if position_m is None else position_m,
+                  dtype=float)
+    g_up = -float(effective_acceleration(gravity, r0) @ up_direction(gravity, r0))
+    if not g_up > 0.0:
+        raise PlanError(f"the centrifugal acceleration exceeds gravity at the take-off point (effective "
+                        f"vertical gravity {g_up:.3g} m/s^2): a hop does not come back down")
+    beta_guess = _eq31_speed(target_distance_m, theta, g_up) / k
+
+    def landing(beta: float):
+        return fly(r0, takeoff_velocity(k * beta, theta, heading_rad, gravity, r0), gravity, landing_height_m)
+
+    def miss(beta: float) -> float:
+        end = landing(beta)
+        return target_distance_m if end is None else end.distance_m - target_distance_m
+
+    lo = min(0.25 * beta_guess, beta_max_rad_s2)
+    lo_range = landing(lo)
+    for _ in range(60):
+        if lo_range is not None and lo_range.distance_m < target_distance_m:
+            break
+        lo *= 0.5
+        lo_range = landing(lo)
+    else:
+        raise PlanError(f"no hop along this heading lands short of {target_distance_m:g} m")
+    while True:
+        hi = min(1.1 * lo, beta_max_rad_s2)
+        hi_range = landing(hi)
+        if hi_range is None:
+            raise PlanError(f"{target_distance_m:g} m is beyond the longest hop that comes back down here "
+                            f"(about {lo_range.distance_m:.4g} m at beta = {lo:.4g} rad/s^2)")
+        if hi_range.distance_m >= target_distance_m:
+            break
+        if hi_range.distance_m <= lo_range.distance_m:
+            raise PlanError(f"{target_distance_m:g} m is beyond the longest hop along this heading from here "
+                            f"(about {lo_range.distance_m:.4g} m at beta = {lo:.4g} rad/s^2)")
+        if hi == beta_max_rad_s2:
+            raise PlanError(f"beta needed for {target_distance_m:g} m exceeds beta_max = {beta_max_rad_s2:g} "
+                            f"rad/s^2 (the hop at beta_max lands {hi_range.distance_m:.4g} m away)")
+        lo, lo_range = hi, hi_range
+    beta = brentq(miss, lo, hi, xtol=1e-13 * hi, rtol=4.0 * np.finfo(float).eps)
+    end = landing(beta)
+    if end is None or abs(end.distance_m - target_distance_m) > 1e-6 * target_distance_m:
+        raise PlanError(f"no hop along this heading lands at {target_distance_m:g} m: the range jumps "
+                        f"near beta = {beta:.4g} rad/s^2")
+    _check_beta(beta, target_distance_m, beta_max_rad_s2, omega_f0_rad_s, t_c_s)
+    return Plan(beta, k * beta, theta, end.flight_time_s)
 
 
 def wrap_angle(a: float) -> float:

@@ -36,9 +36,11 @@ DEFAULTS: dict[str, Any] = {
     "contact.v_eps_m_s": 1.0e-3,
     "gravity.model": "uniform",            # "uniform" or "point_mass"
     "gravity.g_m_s2": 1.0e-4,
+    "gravity.body": "none",                # point_mass preset: none, kamooalewa, ryugu, bennu (gravity.BODIES)
     "gravity.gm_m3_s2": 0.0,               # point_mass: GM of the asteroid
     "gravity.radius_m": 0.0,               # point_mass: terrain origin this far above the centre
-    "gravity.spin_period_s": 0.0,          # point_mass: rotation period about +z; 0 = none
+    "gravity.spin_period_s": 0.0,          # point_mass: rotation period about the north axis; 0 = none
+    "gravity.latitude_deg": 90.0,          # point_mass: where the terrain sits; 90 = north pole (spin along +z)
     "brake.pair": "y",
     "brake.omega_f0_rad_s": 5000.0 * RPM,  # 5000 rpm
     "brake.beta_rad_s2": 104.72,

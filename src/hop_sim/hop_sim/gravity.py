@@ -10,8 +10,9 @@ from these.
 - ``UniformGravity``: the paper's take-off study, a constant field (1.0e-4 m/s^2 along -z of
   the terrain frame), no spin; gravity torque is neglected (paper §1.1).
 - ``PointMassGravity``: ``U = -GM / |r - c|`` in a frame spinning at ``Omega`` about ``c``,
-  for whole hops. Ryugu, for example: ``GM = 30 m^3/s^2``, radius about 450 m, spin period
-  7.63 h (``|Omega| = 2.29e-4 rad/s``).
+  for whole hops. ``PointMassGravity.on_surface`` places the terrain frame on the surface of
+  a spherical body at a latitude (see there), and ``BODIES`` holds the published numbers of
+  three bodies (``gravity.body``).
 
 Config keys are ``gravity.<field>``; errors name the key and the allowed range.
 """
@@ -25,7 +26,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["GravityError", "GravityModel", "PointMassGravity", "UniformGravity"]
+__all__ = ["BODIES", "Body", "GravityError", "GravityModel", "PointMassGravity", "UniformGravity"]
 
 
 class GravityError(ValueError):
@@ -72,6 +73,49 @@ def _vector(key: str, value: object) -> NDArray[np.float64]:
 
 _ZERO = np.zeros(3)
 _ZERO.setflags(write=False)
+
+GRAVITATIONAL_CONSTANT = 6.67430e-11
+"""G (m^3 kg^-1 s^-2), CODATA 2018."""
+
+
+@dataclass(frozen=True)
+class Body:
+    """A body preset for ``gravity.body``: a sphere of mean radius ``radius_m`` with the
+    whole body's ``gm_m3_s2`` at its centre, spinning once per sidereal ``spin_period_s``."""
+
+    gm_m3_s2: float
+    radius_m: float
+    spin_period_s: float
+    source: str
+
+
+# Kamo'oalewa's mass has never been measured and its size is known only from its brightness:
+# the diameter is the 41 m that H = 24.3 gives with an assumed S-type albedo of 0.20 (within
+# the 40-100 m usually quoted), and the density an assumed 2500 kg/m^3 (stony, lunar-like
+# silicates). Its spin is fast: Omega^2 R is 20 times GM / R^2 whatever the radius, so at any
+# latitude below about 77 deg the centrifugal acceleration exceeds gravity and only cohesion
+# holds the surface. Keep the rover near the pole there.
+_KAMOOALEWA_RADIUS_M = 20.5
+_KAMOOALEWA_DENSITY_KG_M3 = 2500.0
+
+BODIES: dict[str, Body] = {
+    "kamooalewa": Body(
+        gm_m3_s2=GRAVITATIONAL_CONSTANT * _KAMOOALEWA_DENSITY_KG_M3 * 4.0 / 3.0 * math.pi
+        * _KAMOOALEWA_RADIUS_M ** 3,
+        radius_m=_KAMOOALEWA_RADIUS_M, spin_period_s=28.3 * 60.0,
+        source="469219 Kamo'oalewa (2016 HO3): period 28.3 min (Sharkey et al. 2021, Commun. Earth "
+               "Environ. 2, 231); diameter 41 m (H = 24.3, albedo 0.20 assumed) and density "
+               "2500 kg/m^3 assumed, so GM = 6.0e-3 m^3/s^2"),
+    "ryugu": Body(
+        gm_m3_s2=30.0, radius_m=448.0, spin_period_s=7.63262 * 3600.0,
+        source="162173 Ryugu: GM = 30.0 m^3/s^2, mean radius 448 m, period 7.63262 h "
+               "(Watanabe et al. 2019, Science 364, 268)"),
+    "bennu": Body(
+        gm_m3_s2=4.892, radius_m=245.03, spin_period_s=4.296057 * 3600.0,
+        source="101955 Bennu: GM = 4.892 m^3/s^2 (Scheeres et al. 2019, Nat. Astron. 3, 352), "
+               "mean radius 245.03 m, period 4.296057 h (Lauretta et al. 2019, Nature 568, 55)"),
+}
+"""Published numbers of the bodies ``gravity.body`` names."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -138,6 +182,34 @@ class PointMassGravity:
         object.__setattr__(self, "gm_m3_s2", gm)
         object.__setattr__(self, "center_m", _vector("gravity.center_m", self.center_m))
         object.__setattr__(self, "spin_rad_s", _vector("gravity.spin_rad_s", self.spin_rad_s))
+
+    @classmethod
+    def on_surface(cls, gm_m3_s2: float, radius_m: float, spin_period_s: float = 0.0,
+                   latitude_deg: float = 90.0) -> PointMassGravity:
+        """The field in a terrain frame on the surface of a spherical body.
+
+        The frame's origin is ``radius_m`` above the body's centre of mass, which sits at
+        ``(0, 0, -radius_m)``: z is the local radial up, x points east and y north (ENU,
+        REP-103). The body spins about its north axis once per ``spin_period_s`` (0: no spin),
+        which in these components is ``Omega = (2 pi / P) (0, cos lat, sin lat)``: along +z at
+        the north pole (``latitude_deg = 90``, the default, where x and y are any horizontal
+        pair), along +y at the equator. At the equator the centrifugal acceleration
+        ``Omega^2 R`` is radial and largest, and the Coriolis acceleration of an east-west
+        hop has a vertical part; at the poles both are horizontal.
+        """
+        radius = _number("gravity.radius_m", radius_m, "must be > 0 for gravity.model = point_mass",
+                         lambda x: x > 0.0)
+        period = _number("gravity.spin_period_s", spin_period_s, "must be >= 0 (0: no spin)",
+                         lambda x: x >= 0.0)
+        latitude = _number("gravity.latitude_deg", latitude_deg,
+                           "must be in [-90, 90] (deg; 90: the north pole)", lambda x: -90.0 <= x <= 90.0)
+        rate = 2.0 * math.pi / period if period > 0 else 0.0
+        # Exact components at the poles and the equator, where cos / sin of the radians are not.
+        lat = math.radians(latitude)
+        cos_lat = 0.0 if abs(latitude) == 90.0 else math.cos(lat)
+        sin_lat = math.copysign(1.0, latitude) if abs(latitude) == 90.0 else math.sin(lat)
+        return cls(gm_m3_s2=gm_m3_s2, center_m=(0.0, 0.0, -radius),
+                   spin_rad_s=(0.0, rate * cos_lat, rate * sin_lat))
 
     def acceleration(self, r: ArrayLike) -> NDArray[np.float64]:
         """``-GM (r - c) / |r - c|^3`` (m/s^2)."""

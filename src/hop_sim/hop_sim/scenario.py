@@ -18,7 +18,7 @@ from .config import ConfigError
 from .contact import ContactParams
 from .dynamics import STATE_SIZE
 from .flywheel import BrakeCommand, FlywheelSet
-from .gravity import GravityModel, PointMassGravity, UniformGravity
+from .gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
 from .rover import RoverModel
 from .simulate import HopResult, HopSettings, HopSimulation, IntegratorSettings
 from .terrain import FlatTerrain, RockTerrain, make_terrain, settled_state
@@ -63,19 +63,32 @@ def contact_from_config(cfg: dict[str, Any]) -> ContactParams:
 
 
 def gravity_from_config(cfg: dict[str, Any]) -> GravityModel:
-    model = cfg["gravity.model"]
+    """``gravity.model = uniform``: ``g_m_s2`` along -z. ``point_mass``: the field of
+    ``PointMassGravity.on_surface`` (terrain on a sphere at ``latitude_deg``, z radial up, x
+    east, y north), with ``gm_m3_s2``, ``radius_m`` and ``spin_period_s`` given, or filled
+    from ``gravity.body`` (``gravity.BODIES``), in which case those three keys stay 0."""
+    model, body = cfg["gravity.model"], cfg["gravity.body"]
+    if body != "none" and body not in BODIES:
+        raise ConfigError(f"gravity.body = {body!r}: must be none, {', '.join(BODIES)}")
+    latitude = cfg["gravity.latitude_deg"]
+    if not -90.0 <= latitude <= 90.0:
+        raise ConfigError(f"gravity.latitude_deg = {latitude!r}: must be in [-90, 90] (deg; 90: the north pole)")
     if model == "uniform":
+        if body != "none":
+            raise ConfigError(f"gravity.body = {body!r}: needs gravity.model = point_mass")
         return UniformGravity(g_m_s2=cfg["gravity.g_m_s2"])
     if model == "point_mass":
-        radius = cfg["gravity.radius_m"]
-        if not radius > 0:
-            raise ConfigError(f"gravity.radius_m = {radius!r}: must be > 0 for gravity.model = point_mass")
-        period = cfg["gravity.spin_period_s"]
-        if period < 0:
-            raise ConfigError(f"gravity.spin_period_s = {period!r}: must be >= 0 (0: no spin)")
-        spin = (0.0, 0.0, 2.0 * math.pi / period) if period > 0 else (0.0, 0.0, 0.0)
-        return PointMassGravity(gm_m3_s2=cfg["gravity.gm_m3_s2"], center_m=(0.0, 0.0, -radius),
-                                spin_rad_s=spin)
+        keys = ("gravity.gm_m3_s2", "gravity.radius_m", "gravity.spin_period_s")
+        if body == "none":
+            gm, radius, period = (cfg[key] for key in keys)
+        else:
+            for key in keys:
+                if cfg[key] != 0.0:
+                    raise ConfigError(f"{key} = {cfg[key]!r}: set by gravity.body = {body}; "
+                                      "leave it 0, or use gravity.body = none")
+            preset = BODIES[body]
+            gm, radius, period = preset.gm_m3_s2, preset.radius_m, preset.spin_period_s
+        return _as_config_error(PointMassGravity.on_surface, gm, radius, period, latitude)
     raise ConfigError(f"gravity.model = {model!r}: must be uniform or point_mass")
 
 
