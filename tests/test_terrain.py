@@ -271,6 +271,13 @@ def test_rover_settled_at_a_random_position_on_rocks_is_at_rest_in_contact_held_
     assert np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2]
 
 
+def test_gap_of_a_rover_deep_below_the_ground_is_negative():
+    # A flight search samples poses far past touchdown; the gap must still answer there.
+    terrain = make_terrain("rocks_11_12cm", seed=0)
+    vertices = ConvexPolyhedron.cube(0.2).vertices + [0.3, -0.2, -0.25]
+    assert terrain.gap(vertices) == pytest.approx(-0.35)
+
+
 def test_pivot_is_none_over_the_supports_and_otherwise_the_nearest_edge_turning_the_com_down():
     from hop_sim.terrain import _pivot
     tri = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])

@@ -555,7 +555,7 @@ class RockTerrain:
         best = min(float(V[:, 2].min()), self._gap_cap_m)
         lo, hi = V.min(axis=0), V.max(axis=0)
         # In flight: no rock top within `best` below the rover anywhere near it.
-        if lo[2] - self._top_over(lo[0] - best, hi[0] + best, lo[1] - best, hi[1] + best) >= best:
+        if best > 0.0 and lo[2] - self._top_over(lo[0] - best, hi[0] + best, lo[1] - best, hi[1] + best) >= best:
             return best
         planes = self._rover_planes(V)
         # First the rocks whose boxes overlap the rover's: in contact, one of them is the
