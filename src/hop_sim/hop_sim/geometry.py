@@ -487,6 +487,12 @@ class ConvexPolyhedron:
             raise GeometryError("R is not a proper rotation matrix (orthonormal, det +1, finite)")
         if not np.isfinite(t).all():
             raise GeometryError("t contains non-finite values")
+        return self.moved(R, t)
+
+    def moved(self, R: NDArray[np.float64], t: NDArray[np.float64]) -> ConvexPolyhedron:
+        """``transformed`` without its checks, for a rotation matrix ``R`` (3, 3) and a finite
+        ``t`` (3,) that the caller vouches for (the integrator's hot path, where ``R`` comes from
+        a unit quaternion)."""
         normals = self._normals @ R.T
         return ConvexPolyhedron._trusted(
             self._vertices @ R.T + t,

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "overlap_vertices", "pair_elements", "separations"]
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "overlap_vertices", "pair_elements", "rocks_elements", "separations"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
 VERTICAL_TOL = 1e-12
@@ -189,7 +189,7 @@ def _cut(V, idx, start, count, N, O, onb, n, d, cap_on_body):
 
 
 @_jit
-def _centroid(V, face_index, face_count):
+def _centroid(V, idx, start, count):
     """Centroid of a solid from the fan tetrahedra of its faces about the vertex mean."""
     ref = np.zeros(3)
     for i in range(V.shape[0]):
@@ -197,11 +197,11 @@ def _centroid(V, face_index, face_count):
     ref /= V.shape[0]
     total = 0.0
     acc = np.zeros(3)
-    for f in range(face_count.shape[0]):
-        a = V[face_index[f, 0]] - ref
-        for j in range(1, face_count[f] - 1):
-            b = V[face_index[f, j]] - ref
-            c = V[face_index[f, j + 1]] - ref
+    for f in range(count.shape[0]):
+        a = V[idx[start[f]]] - ref
+        for j in range(1, count[f] - 1):
+            b = V[idx[start[f] + j]] - ref
+            c = V[idx[start[f] + j + 1]] - ref
             vol6 = (a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2])
                     + a[2] * (b[0] * c[1] - b[1] * c[0]))
             total += vol6
@@ -270,19 +270,18 @@ def _area_centroid(poly, m):
 
 
 @_jit
-def _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
-    """Step 1: the overlap as ``(V, idx, start, count, N, O, on_body, nf)``, ``nf = 0`` if none."""
+def _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO):
+    """Step 1: the overlap as ``(V, idx, start, count, N, O, on_body, nf)``, ``nf = 0`` if none.
+    Faces are flat index lists with per-face start and count."""
     clip_body = bN.shape[0] >= rN.shape[0]
     if clip_body:
-        tV, tF, tC, tN, tO, cN, cO = bV, bF, bC, bN, bO, rN, rO
+        V, idx, start, count, N, O = bV.copy(), b_idx.copy(), b_start.copy(), b_count.copy(), bN.copy(), bO.copy()
+        cN, cO = rN, rO
     else:
-        tV, tF, tC, tN, tO, cN, cO = rV, rF, rC, rN, rO, bN, bO
-    V = tV.copy()
-    idx, start, count = _flatten(tF, tC)
-    N = tN.copy()
-    O = tO.copy()
-    onb = np.full(tN.shape[0], clip_body)
-    nf = tN.shape[0]
+        V, idx, start, count, N, O = rV.copy(), r_idx.copy(), r_start.copy(), r_count.copy(), rN.copy(), rO.copy()
+        cN, cO = bN, bO
+    onb = np.full(N.shape[0], clip_body)
+    nf = N.shape[0]
     for a in range(3):
         if rV[:, a].min() >= bV[:, a].max() or bV[:, a].min() >= rV[:, a].max():
             return V, idx, start, count, N, O, onb, 0
@@ -291,8 +290,8 @@ def _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     cut_by = np.zeros(n_planes, np.bool_)
     for j in range(n_planes):
         lo, hi = np.inf, -np.inf
-        for i in range(tV.shape[0]):
-            s = tV[i, 0] * cN[j, 0] + tV[i, 1] * cN[j, 1] + tV[i, 2] * cN[j, 2] - cO[j]
+        for i in range(V.shape[0]):
+            s = V[i, 0] * cN[j, 0] + V[i, 1] * cN[j, 1] + V[i, 2] * cN[j, 2] - cO[j]
             lo, hi = min(lo, s), max(hi, s)
         if lo >= 0.0:
             return V, idx, start, count, N, O, onb, 0
@@ -311,7 +310,9 @@ def _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
 def overlap_vertices(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     """The vertices (k, 3) of the overlap of the rover ``r*`` and the rock ``b*`` (none if they
     do not overlap with volume): for a shallow overlap, the corners of the contact patch."""
-    V, _, _, _, _, _, _, nf = _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO)
+    r_idx, r_start, r_count = _flatten(rF, rC)
+    b_idx, b_start, b_count = _flatten(bF, bC)
+    V, _, _, _, _, _, _, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO)
     return V if nf > 0 else np.zeros((0, 3))
 
 
@@ -322,8 +323,63 @@ def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     Returns ``(centers (k, 3), area (k,), depth (k,), normal (3,))``; ``k = 0`` when they do not
     overlap with volume.
     """
+    r_idx, r_start, r_count = _flatten(rF, rC)
+    b_idx, b_start, b_count = _flatten(bF, bC)
+    return _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO)
+
+
+@_jit
+def rocks_elements(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv,
+                   rock_f0, rock_nf):
+    """``pair_elements`` for the rover and each rock of ``ids``, concatenated: ``(centers (K, 3),
+    normals (K, 3), area (K,), depth (K,), body_id (K,))``.
+
+    The rocks are packed: rock ``r``'s vertices are rows ``rock_v0[r]`` on of ``pV``
+    (``rock_nv[r]`` of them), its faces rows ``rock_f0[r]`` on of ``p_fstart`` / ``p_fcount`` /
+    ``pN`` / ``pO`` (``rock_nf[r]``), each face's vertex indices (local to the rock) at
+    ``p_idx[p_fstart[f]:p_fstart[f] + p_fcount[f]]``, a rock's faces one after the other.
+    """
+    r_idx, r_start, r_count = _flatten(rF, rC)
+    parts_c = []
+    parts_a = []
+    parts_d = []
+    parts_n = []
+    total = 0
+    for r in ids:
+        v0, f0, nfc = rock_v0[r], rock_f0[r], rock_nf[r]
+        s0 = p_fstart[f0]
+        s1 = p_fstart[f0 + nfc - 1] + p_fcount[f0 + nfc - 1]
+        c, a, d, n = _pair(rV, r_idx, r_start, r_count, rN, rO, pV[v0:v0 + rock_nv[r]], p_idx[s0:s1],
+                           p_fstart[f0:f0 + nfc] - s0, p_fcount[f0:f0 + nfc], pN[f0:f0 + nfc], pO[f0:f0 + nfc])
+        parts_c.append(c)
+        parts_a.append(a)
+        parts_d.append(d)
+        parts_n.append(n)
+        total += a.shape[0]
+    centers = np.empty((total, 3))
+    normals = np.empty((total, 3))
+    area = np.empty(total)
+    depth = np.empty(total)
+    body = np.empty(total, np.int64)
+    k = 0
+    for q in range(len(parts_a)):
+        m = parts_a[q].shape[0]
+        centers[k:k + m] = parts_c[q]
+        area[k:k + m] = parts_a[q]
+        depth[k:k + m] = parts_d[q]
+        for j in range(m):
+            normals[k + j] = parts_n[q]
+            body[k + j] = ids[q]
+        k += m
+    return centers, normals, area, depth, body
+
+
+@_jit
+def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO):
+    """``pair_elements`` on flat faces."""
     empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]))
-    V, idx, start, count, N, O, onb, nf = _overlap(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO)
+    V, idx, start, count, N, O, onb, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO,
+                                                   bV, b_idx, b_start, b_count, bN, bO)
     if nf == 0:
         return empty
 
@@ -348,7 +404,7 @@ def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     if size > NORMAL_SUM_TOL * total:
         n = pushed / size
     else:
-        away = _centroid(rV, rF, rC) - _centroid(bV, bF, bC)
+        away = _centroid(rV, r_idx, r_start, r_count) - _centroid(bV, b_idx, b_start, b_count)
         dist = np.sqrt(away[0] ** 2 + away[1] ** 2 + away[2] ** 2)
         n = away / dist if dist > 0.0 else np.array([0.0, 0.0, 1.0])
 
@@ -556,3 +612,197 @@ def separations(ids, V, normals, corners, edges, verts, vert_start, vert_count, 
                 edge_sep = max(edge_sep, max(p_lo - v_hi, v_lo - p_hi))
         h[q] = max(sep[q], min(min(edge_sep, margin), -depth[q]))
     return h
+
+
+@_jit
+def rover_planes(V, faces, fans):
+    """Face normals (F, 3) and offsets (F,) of the rover hull with vertices ``V`` from one
+    counter-clockwise vertex triple per face (``faces``), and the edge and corner directions
+    (summed normals of the faces around each edge and vertex, ``fans`` rows, padded by
+    repeating the first)."""
+    nf = faces.shape[0]
+    normals = np.empty((nf, 3))
+    offsets = np.empty(nf)
+    for f in range(nf):
+        a, b, c = V[faces[f, 0]], V[faces[f, 1]], V[faces[f, 2]]
+        u = b - a
+        w = c - a
+        x = u[1] * w[2] - u[2] * w[1]
+        y = u[2] * w[0] - u[0] * w[2]
+        z = u[0] * w[1] - u[1] * w[0]
+        norm = np.sqrt(x * x + y * y + z * z)
+        normals[f, 0], normals[f, 1], normals[f, 2] = x / norm, y / norm, z / norm
+        offsets[f] = normals[f, 0] * a[0] + normals[f, 1] * a[1] + normals[f, 2] * a[2]
+    corners = np.zeros((fans.shape[0], 3))
+    for e in range(fans.shape[0]):
+        for j in range(fans.shape[1]):
+            corners[e] += normals[fans[e, j]]
+        corners[e] /= np.sqrt(corners[e, 0] ** 2 + corners[e, 1] ** 2 + corners[e, 2] ** 2)
+    return normals, offsets, corners
+
+
+@_jit
+def overlapping(V, faces, fans, edges, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi, centers,
+                diameters, verts, vert_start, vert_count, axes, axis_start, axis_count, rock_edges, edge_start,
+                edge_count, margin, parallel_tol):
+    """The rocks (ids) the rover hull with vertices ``V`` overlaps, as ``RockTerrain.elements``
+    finds them: on the grid cells around the hull's box (``RockTerrain._near``), bounding boxes
+    overlapping, the lower bounds of ``RockTerrain._lower_bounds`` negative, and ``h_k < 0``
+    (``separations``). ``faces``, ``fans``, ``edges``: the hull's topology (``rover_planes``)."""
+    normals, offsets, corners = rover_planes(V, faces, fans)
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        lo[a] = V[:, a].min()
+        hi[a] = V[:, a].max()
+    i0 = max(int(np.floor((lo[0] - reach + half) / cell)), 0)
+    i1 = min(int(np.floor((hi[0] + reach + half) / cell)), nx - 1)
+    j0 = max(int(np.floor((lo[1] - reach + half) / cell)), 0)
+    j1 = min(int(np.floor((hi[1] + reach + half) / cell)), nx - 1)
+    found = np.empty(0, np.int64)
+    if i0 > i1 or j0 > j1:
+        return found
+    n_found = 0
+    cap = 0
+    for j in range(j0, j1 + 1):
+        cap += cell_start[j * nx + i1 + 1] - cell_start[j * nx + i0]
+    found = np.empty(cap, np.int64)
+    for j in range(j0, j1 + 1):
+        for slot in range(cell_start[j * nx + i0], cell_start[j * nx + i1 + 1]):
+            r = order[slot]
+            box = -np.inf
+            close = True
+            for a in range(3):
+                if not (rock_lo[r, a] - hi[a] < 0.0 and lo[a] - rock_hi[r, a] < 0.0):
+                    close = False
+                    break
+                box = max(box, max(rock_lo[r, a] - hi[a], lo[a] - rock_hi[r, a]))
+            if not close:
+                continue
+            sphere = -np.inf
+            for f in range(normals.shape[0]):
+                sphere = max(sphere, centers[r, 0] * normals[f, 0] + centers[r, 1] * normals[f, 1]
+                             + centers[r, 2] * normals[f, 2] - offsets[f])
+            if max(box, sphere - 0.5 * diameters[r]) < 0.0:
+                found[n_found] = r
+                n_found += 1
+    found = found[:n_found]
+    if n_found == 0:
+        return found
+    h = separations(found, V, normals, corners, edges, verts, vert_start, vert_count, axes, axis_start,
+                    axis_count, rock_edges, edge_start, edge_count, 0.0, False, margin, parallel_tol)
+    return found[h < 0.0]
+
+
+@_jit
+def _near(lo, hi, margin, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi):
+    """``RockTerrain._near``: rocks whose boxes come closer than ``margin`` to [lo, hi]."""
+    r_all = reach + margin
+    i0 = max(int(np.floor((lo[0] - r_all + half) / cell)), 0)
+    i1 = min(int(np.floor((hi[0] + r_all + half) / cell)), nx - 1)
+    j0 = max(int(np.floor((lo[1] - r_all + half) / cell)), 0)
+    j1 = min(int(np.floor((hi[1] + r_all + half) / cell)), nx - 1)
+    if i0 > i1 or j0 > j1:
+        return np.empty(0, np.int64)
+    cap = 0
+    for j in range(j0, j1 + 1):
+        cap += cell_start[j * nx + i1 + 1] - cell_start[j * nx + i0]
+    found = np.empty(cap, np.int64)
+    n = 0
+    for j in range(j0, j1 + 1):
+        for slot in range(cell_start[j * nx + i0], cell_start[j * nx + i1 + 1]):
+            r = order[slot]
+            close = True
+            for a in range(3):
+                if not (rock_lo[r, a] - hi[a] < margin and lo[a] - rock_hi[r, a] < margin):
+                    close = False
+                    break
+            if close:
+                found[n] = r
+                n += 1
+    return found[:n]
+
+
+@_jit
+def terrain_gap(V, faces, fans, edges, cap, half, cell, nx, reach, order, cell_start, cell_top, rock_lo,
+                rock_hi, centers, diameters, verts, vert_start, vert_count, axes, axis_start, axis_count,
+                rock_edges, edge_start, edge_count, margin, parallel_tol, batch):
+    """``RockTerrain.gap`` for the rover vertices ``V`` (hull topology ``faces``, ``fans``,
+    ``edges``): ``min(cap, lowest vertex z, min over rocks of h_k)``.
+
+    Rocks are looked at closest first by a cheap lower bound of ``h_k`` (box separation, and
+    the rock's circumscribed sphere against each rover face), in batches of ``batch``: a rock
+    whose bound is above the smallest value found so far cannot be the minimum. First the
+    rocks whose boxes overlap the rover's; only if none overlaps, the rocks within reach.
+    """
+    best = min(V[:, 2].min(), cap)
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        lo[a] = V[:, a].min()
+        hi[a] = V[:, a].max()
+    if best > 0.0:
+        # In flight: no rock top within `best` below the rover anywhere near it.
+        last = nx - 1
+        i0 = min(max(int(np.floor((lo[0] - best + half) / cell)), 0), last)
+        i1 = min(max(int(np.floor((hi[0] + best + half) / cell)), 0), last)
+        j0 = min(max(int(np.floor((lo[1] - best + half) / cell)), 0), last)
+        j1 = min(max(int(np.floor((hi[1] + best + half) / cell)), 0), last)
+        top = 0.0
+        for j in range(j0, j1 + 1):
+            for i in range(i0, i1 + 1):
+                top = max(top, cell_top[j, i])
+        if lo[2] - top >= best:
+            return best
+    normals, offsets, corners = rover_planes(V, faces, fans)
+    near = _near(lo, hi, min(best, 0.0), half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
+    best = _min_separation(near, V, lo, hi, normals, offsets, corners, edges, best, centers, diameters,
+                           rock_lo, rock_hi, verts, vert_start, vert_count, axes, axis_start, axis_count,
+                           rock_edges, edge_start, edge_count, margin, parallel_tol, batch)
+    if best > 0.0:
+        wider = _near(lo, hi, best, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
+        keep = np.ones(wider.shape[0], np.bool_)
+        for q in range(wider.shape[0]):
+            for r in near:
+                if wider[q] == r:
+                    keep[q] = False
+                    break
+        best = _min_separation(wider[keep], V, lo, hi, normals, offsets, corners, edges, best, centers,
+                               diameters, rock_lo, rock_hi, verts, vert_start, vert_count, axes, axis_start,
+                               axis_count, rock_edges, edge_start, edge_count, margin, parallel_tol, batch)
+    return best
+
+
+@_jit
+def _min_separation(ids, V, lo, hi, normals, offsets, corners, edges, best, centers, diameters, rock_lo,
+                    rock_hi, verts, vert_start, vert_count, axes, axis_start, axis_count, rock_edges,
+                    edge_start, edge_count, margin, parallel_tol, batch):
+    """``min(best, min over rocks ids of h_k)``, closest rocks first (``terrain_gap``). The first
+    batch holds every rock the bounds cannot rule out of an overlap."""
+    k = ids.shape[0]
+    if k == 0:
+        return best
+    bound = np.empty(k)
+    for q in range(k):
+        r = ids[q]
+        box = -np.inf
+        for a in range(3):
+            box = max(box, max(rock_lo[r, a] - hi[a], lo[a] - rock_hi[r, a]))
+        sphere = -np.inf
+        for f in range(normals.shape[0]):
+            sphere = max(sphere, centers[r, 0] * normals[f, 0] + centers[r, 1] * normals[f, 1]
+                         + centers[r, 2] * normals[f, 2] - offsets[f])
+        bound[q] = max(box, sphere - 0.5 * diameters[r])
+    order = np.argsort(bound)
+    ids = ids[order]
+    bound = bound[order]
+    done = 0
+    size = max(batch, int(np.searchsorted(bound, 0.0)))
+    while done < k and bound[done] < best:
+        stop = min(done + size, int(np.searchsorted(bound, best)))
+        h = separations(ids[done:stop], V, normals, corners, edges, verts, vert_start, vert_count, axes,
+                        axis_start, axis_count, rock_edges, edge_start, edge_count, best, True, margin,
+                        parallel_tol)
+        best = min(best, h.min())
+        done, size = stop, batch
+    return best

@@ -200,12 +200,12 @@ class HopSimulation:
 
     # --- contact, as the dynamics see it -------------------------------------------------
     def placed_hull(self, y: NDArray[np.float64]) -> ConvexPolyhedron:
-        return self.hull.transformed(rotation_matrix(y[6:10]), y[0:3])
+        return self.hull.moved(rotation_matrix(y[6:10]), np.asarray(y[0:3], dtype=float))
 
     def contact_state(self, y: NDArray[np.float64]):
         """(elements, force, moment about the CoM, normal forces, friction forces), terrain frame."""
         rot = rotation_matrix(y[6:10])
-        elements = self.terrain.elements(self.hull.transformed(rot, y[0:3]))
+        elements = self.terrain.elements(self.hull.moved(rot, y[0:3]))
         if len(elements) == 0:
             zero = np.zeros(3)
             return elements, zero, zero, np.zeros(0), np.zeros((0, 3))

@@ -78,8 +78,8 @@ from scipy.spatial.transform import Rotation
 
 from .attitude import quat_from_rotvec, rotation_matrix
 from .dynamics import STATE_SIZE
-from .geometry import ContactElements, ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
-from .overlap import overlap_vertices, separations
+from .geometry import ContactElements, ConvexPolyhedron, ground_contact_elements
+from .overlap import overlap_vertices, overlapping, rocks_elements, terrain_gap
 
 if TYPE_CHECKING:
     import trimesh
@@ -504,6 +504,10 @@ class RockTerrain:
         self._gap_cap_m = 0.5 * spec.d_min_m
         self._edge_margin_m = _EDGE_MARGIN * spec.d_min_m
         self._rocks: dict[int, ConvexPolyhedron] = {}
+        self._pack = None
+        self._pack_parts: list[ConvexPolyhedron] = []
+        self._pack_ids: list[int] = []
+        self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf = (np.zeros(n, dtype=np.int64) for _ in range(4))
         self._topologies: list[_HullTopology] = []
 
     def __repr__(self) -> str:
@@ -513,10 +517,16 @@ class RockTerrain:
     def elements(self, hull: ConvexPolyhedron) -> ContactElements:
         """Contact elements (eq. 8) of ``hull`` (terrain frame) with the ground and every rock
         it overlaps: the rocks whose bounding boxes overlap the hull's and whose separation
-        (``gap``) is negative, each decomposed by ``polyhedron_contact_elements``."""
-        parts = [ground_contact_elements(hull, GROUND_ID)]
-        parts += [polyhedron_contact_elements(hull, self.rock(k), k) for k in self._overlapping(hull)]
-        return ContactElements.concatenate([p for p in parts if len(p)])
+        (``gap``) is negative, each decomposed as ``geometry.polyhedron_contact_elements`` does
+        (compiled, all rocks in one call: ``overlap.rocks_elements``)."""
+        ground = ground_contact_elements(hull, GROUND_ID)
+        ids = self._overlapping(hull)
+        if len(ids) == 0:
+            return ground
+        h = hull
+        rocks = ContactElements(*rocks_elements(h._vertices, h._face_index, h._face_count, h._normals, h._offsets,
+                                                ids, *self._packed(ids)))
+        return ContactElements.concatenate([p for p in (ground, rocks) if len(p)])
 
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the overlaps of ``hull`` with the ground and the rocks: for a
@@ -524,23 +534,22 @@ class RockTerrain:
         below = hull.clipped_by_halfspace(_UP, 0.0)
         parts = [np.zeros((0, 3)) if below is None else below.vertices]
         for k in self._overlapping(hull):
-            rock = self.rock(k)
+            rock = self.rock(int(k))
             parts.append(overlap_vertices(hull._vertices, hull._face_index, hull._face_count, hull._normals,
                                           hull._offsets, rock._vertices, rock._face_index, rock._face_count,
                                           rock._normals, rock._offsets))
         return np.concatenate(parts)
 
-    def _overlapping(self, hull: ConvexPolyhedron) -> list[int]:
-        """The rocks ``hull`` overlaps: bounding boxes overlapping, separation negative."""
+    def _overlapping(self, hull: ConvexPolyhedron) -> NDArray[np.int64]:
+        """The rocks ``hull`` overlaps: bounding boxes overlapping, separation negative
+        (compiled: ``overlap.overlapping``)."""
         V = hull.vertices
-        lo, hi = V.min(axis=0), V.max(axis=0)
-        ids = self._near(lo, hi, 0.0)
-        ids = ids[self._lower_bounds(ids, lo, hi, hull.normals, hull.offsets) < 0.0]
-        if len(ids) == 0:
-            return []
-        normals, _, corners, edges = self._rover_planes(V)
-        h = self._separations(ids, V, normals, corners, edges, 0.0, False)
-        return [int(k) for k in ids[h < 0.0]]
+        topo = self._topology(V)
+        return overlapping(V, topo.faces, topo.fans, topo.edges, 0.5 * self.spec.size_m, self._cell, self._cells,
+                           self._reach, self._order, self._cell_start, self._lo, self._hi, self.centers_m,
+                           self.diameters_m, self._verts, self._vert_start, self._vert_count, self._axes,
+                           self._axis_start, self._axis_count, self._edges, self._edge_start, self._edge_count,
+                           self._edge_margin_m, _PARALLEL_TOL)
 
     def gap(self, vertices: NDArray[np.float64]) -> float:
         """Signed separation (m) of the rover's convex hull from the terrain, capped at
@@ -551,21 +560,14 @@ class RockTerrain:
         Beyond the cap the integrator needs only the sign, and the cap keeps rocks farther
         than that out of the computation.
         """
-        V = np.asarray(vertices, dtype=float)
-        best = min(float(V[:, 2].min()), self._gap_cap_m)
-        lo, hi = V.min(axis=0), V.max(axis=0)
-        # In flight: no rock top within `best` below the rover anywhere near it.
-        if best > 0.0 and lo[2] - self._top_over(lo[0] - best, hi[0] + best, lo[1] - best, hi[1] + best) >= best:
-            return best
-        planes = self._rover_planes(V)
-        # First the rocks whose boxes overlap the rover's: in contact, one of them is the
-        # minimum and nothing farther can be. Only if none overlaps, the rocks within `best`.
-        near = self._near(lo, hi, min(best, 0.0))
-        best = self._min_separation(near, V, lo, hi, planes, best)
-        if best > 0.0:
-            wider = self._near(lo, hi, best)
-            best = self._min_separation(wider[~np.isin(wider, near)], V, lo, hi, planes, best)
-        return best
+        V = np.ascontiguousarray(vertices, dtype=float)
+        topo = self._topology(V)
+        return float(terrain_gap(V, topo.faces, topo.fans, topo.edges, self._gap_cap_m, 0.5 * self.spec.size_m,
+                                 self._cell, self._cells, self._reach, self._order, self._cell_start, self._cell_top,
+                                 self._lo, self._hi, self.centers_m, self.diameters_m, self._verts, self._vert_start,
+                                 self._vert_count, self._axes, self._axis_start, self._axis_count, self._edges,
+                                 self._edge_start, self._edge_count, self._edge_margin_m, _PARALLEL_TOL,
+                                 self._GAP_BATCH))
 
     def surface_height(self, x_m: float, y_m: float) -> float:
         """Height of the terrain's top surface over (x, y) (m): the highest rock there, else 0."""
@@ -612,6 +614,32 @@ class RockTerrain:
             self._rocks[k] = poly
         return poly
 
+    def _packed(self, ids: NDArray[np.int64]) -> tuple[NDArray, ...]:
+        """The cut rocks as ``overlap.rocks_elements`` reads them, ``ids`` among them: vertices,
+        face vertex indices, face starts and counts, normals, offsets, and per rock its first
+        vertex, vertex count, first face and face count. Rocks are added as they are first
+        touched; the arrays are rebuilt only then."""
+        new = [int(k) for k in ids if self._pack_nv[k] == 0]
+        if new or self._pack is None:
+            for k in new:
+                poly = self.rock(k)
+                self._pack_nv[k] = len(poly.vertices)
+                self._pack_parts.append(poly)
+                self._pack_ids.append(k)
+            polys = self._pack_parts
+            nv = np.array([len(p.vertices) for p in polys], dtype=np.int64)
+            nf = np.array([len(p.normals) for p in polys], dtype=np.int64)
+            counts = np.concatenate([p._face_count for p in polys]).astype(np.int64)
+            index = np.concatenate([row[:c] for p in polys for row, c in zip(p._face_index, p._face_count)])
+            ids_built = np.array(self._pack_ids, dtype=np.int64)
+            self._pack_v0[ids_built] = np.concatenate([[0], np.cumsum(nv)[:-1]])
+            self._pack_f0[ids_built] = np.concatenate([[0], np.cumsum(nf)[:-1]])
+            self._pack_nf[ids_built] = nf
+            self._pack = (np.concatenate([p.vertices for p in polys]), index.astype(np.int64),
+                          np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64), counts,
+                          np.concatenate([p.normals for p in polys]), np.concatenate([p.offsets for p in polys]))
+        return (*self._pack, self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf)
+
     # --- internals ------------------------------------------------------------------------
     def _near(self, lo: NDArray[np.float64], hi: NDArray[np.float64], margin: float) -> NDArray[np.intp]:
         """Rocks whose bounding box comes closer than ``margin`` (m, may be negative) to the
@@ -629,62 +657,17 @@ class RockTerrain:
         close = np.all((self._lo[ids] - hi < margin) & (lo - self._hi[ids] < margin), axis=1)
         return ids[close]
 
-    def _min_separation(self, ids, V, lo, hi, planes, best: float) -> float:
-        """``min(best, min over rocks ids of h_k)``.
-
-        Closest rocks first, by a cheap lower bound of ``h_k``, in batches: a rock whose bound
-        is above the smallest value found so far cannot be the minimum and is not evaluated.
-        The first batch holds every rock the bounds cannot rule out of an overlap.
-        """
-        normals, offsets, corners, edges = planes
-        bound = self._lower_bounds(ids, lo, hi, normals, offsets)
-        order = np.argsort(bound)
-        ids, bound = ids[order], bound[order]
-        done, size = 0, max(self._GAP_BATCH, int(np.searchsorted(bound, 0.0)))
-        while done < len(ids) and bound[done] < best:
-            batch = ids[done : min(done + size, int(np.searchsorted(bound, best)))]
-            best = min(best, float(self._separations(batch, V, normals, corners, edges, best, True).min()))
-            done, size = done + len(batch), self._GAP_BATCH
-        return best
-
-    def _lower_bounds(self, ids, lo, hi, normals, offsets) -> NDArray[np.float64]:
-        """Lower bounds of ``h_k`` for rocks ``ids`` and the rover with bounding box [lo, hi] and
-        faces ``normals . x <= offsets``: the separation of the bounding boxes, and along each
-        rover face normal the separation of the rock's circumscribed sphere (which holds the
-        cut rock) from that face."""
-        boxes = np.maximum(self._lo[ids] - hi, lo - self._hi[ids]).max(axis=1)
-        spheres = (self.centers_m[ids] @ normals.T - offsets).max(axis=1) - 0.5 * self.diameters_m[ids]
-        return np.maximum(boxes, spheres)
-
-    def _rover_planes(self, V: NDArray[np.float64]):
-        """Face normals, offsets, edge and corner directions (summed normals of the faces
-        there), and one edge (vertex pair) per class of parallel edges of the hull of ``V``."""
+    def _topology(self, V: NDArray[np.float64]) -> _HullTopology:
+        """The hull topology of the rover vertices ``V`` (found once per rover, then recognised)."""
         centred = V - V.mean(axis=0)
         gram = centred @ centred.T
         tol = 1e-9 * gram.diagonal().max()
         for topo in self._topologies:
             if topo.gram.shape == gram.shape and np.abs(topo.gram - gram).max() <= tol:
-                break
-        else:
-            topo = _HullTopology.of(V)
-            self._topologies = [topo, *self._topologies[: self._TOPOLOGY_CACHE - 1]]
-        a, b, c = V[topo.faces[:, 0]], V[topo.faces[:, 1]], V[topo.faces[:, 2]]
-        normals = _unit(_cross(b - a, c - a))
-        return normals, (normals * a).sum(axis=1), _unit(normals[topo.fans].sum(axis=1)), topo.edges
-
-    def _separations(self, ids, V, normals, corners, edges, bound: float, tighten: bool) -> NDArray[np.float64]:
-        """``h_k`` of the module docstring for rocks ``ids`` and the rover hull of ``V`` with
-        face normals ``normals``, edge and corner directions ``corners`` and edges ``edges``
-        (vertex pairs), compiled (``overlap.separations``).
-
-        Exact where ``h_k < bound``; elsewhere a value >= ``bound``. With ``tighten`` the bound
-        drops to the smallest exact value found (the gap wants the minimum only).
-        """
-        return separations(np.asarray(ids, dtype=np.int64), V, normals, corners, edges,
-                           self._verts, self._vert_start, self._vert_count,
-                           self._axes, self._axis_start, self._axis_count,
-                           self._edges, self._edge_start, self._edge_count,
-                           float(bound), bool(tighten), self._edge_margin_m, _PARALLEL_TOL)
+                return topo
+        topo = _HullTopology.of(V)
+        self._topologies = [topo, *self._topologies[: self._TOPOLOGY_CACHE - 1]]
+        return topo
 
 
 def make_terrain(preset: str, seed: int = 0, *, size_m: float = 2.0, alpha: float = 1.0,
