@@ -16,7 +16,7 @@ the terrain into the rover) is pressed by
 - the element force ``F_k = F_nk n_k + F_tk`` acts at ``c_k``; forces and their moments
   about the rover's centre of mass are summed (eqs. 13-14).
 
-Everything is in the terrain frame and vectorised over the elements; terrain bodies are
+Everything is in the terrain frame, summed element by element in a compiled loop; terrain bodies are
 static, so an element's relative velocity is the rover's velocity at ``c_k``.
 """
 
@@ -26,6 +26,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -98,11 +99,6 @@ class ContactWrench(NamedTuple):
     friction_force: NDArray[np.float64]  # (k, 3) N, tangential
 
 
-def _skew(w: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``[w]x`` with ``[w]x @ r = w x r``."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-
-
 def contact_wrench(
     elements: ContactElements,
     v_com: ArrayLike,
@@ -118,28 +114,49 @@ def contact_wrench(
     v_com = np.asarray(v_com, dtype=float)
     omega = np.asarray(omega_world, dtype=float)
     r_com = np.asarray(r_com, dtype=float)
-    k = len(elements.area)
-    if k == 0:
+    if len(elements.area) == 0:
         return ContactWrench(np.zeros(3), np.zeros(3), np.zeros(0), np.zeros((0, 3)))
-    n = elements.normals
-    lever = elements.centers - r_com
-    v_p = v_com + lever @ _skew(omega).T
-    v_along = np.einsum("ki,ki->k", v_p, n)
-    u = elements.depth
-    area = elements.area
-    spring = params.c_l * area * u
-    damping = params.damping_n_s_m3 * area * -v_along * np.minimum(u / params.damping_depth_m, 1.0)
-    f_n = np.maximum(spring + damping, 0.0)
-    v_t = v_p - v_along[:, None] * n
-    slip = np.sqrt(np.einsum("ki,ki->k", v_t, v_t))
-    # mu F_n g(slip) / slip, written so that slip = 0 needs no special case:
-    # below v_eps it is mu F_n (2 - s) / v_eps with s = slip / v_eps.
-    s = slip / params.v_eps_m_s
-    sliding = s >= 1.0
-    per_speed = np.where(sliding, 1.0 / np.where(sliding, slip, 1.0), (2.0 - s) / params.v_eps_m_s)
-    f_t = (-params.friction_mu * f_n * per_speed)[:, None] * v_t
-    f_k = f_n[:, None] * n + f_t
-    # sum_k lever_k x f_k from the antisymmetric part of sum_k lever_k f_k^T: one matmul.
-    g = lever.T @ f_k
-    moment = np.array([g[1, 2] - g[2, 1], g[2, 0] - g[0, 2], g[0, 1] - g[1, 0]])
-    return ContactWrench(f_k.sum(axis=0), moment, f_n, f_t)
+    return ContactWrench(*_wrench(elements.centers, elements.normals, elements.area, elements.depth, v_com, omega,
+                                  r_com, params.c_l, params.damping_n_s_m3, params.damping_depth_m,
+                                  params.friction_mu, params.v_eps_m_s))
+
+
+@nb.njit(cache=True, nogil=True)
+def _wrench(centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps):
+    """Eqs. 8-14, element by element (compiled: the integrator calls it at every step)."""
+    k = area.shape[0]
+    f_n = np.empty(k)
+    f_t = np.empty((k, 3))
+    force = np.zeros(3)
+    moment = np.zeros(3)
+    for e in range(k):
+        lx = centers[e, 0] - r_com[0]
+        ly = centers[e, 1] - r_com[1]
+        lz = centers[e, 2] - r_com[2]
+        # Velocity of the rover at the element centre: v + omega x lever.
+        vx = v_com[0] + omega[1] * lz - omega[2] * ly
+        vy = v_com[1] + omega[2] * lx - omega[0] * lz
+        vz = v_com[2] + omega[0] * ly - omega[1] * lx
+        nx, ny, nz = normals[e, 0], normals[e, 1], normals[e, 2]
+        v_along = vx * nx + vy * ny + vz * nz
+        u = depth[e]
+        spring = c_l * area[e] * u
+        damping = d_l * area[e] * -v_along * min(u / u_d, 1.0)
+        fn = max(spring + damping, 0.0)
+        tx, ty, tz = vx - v_along * nx, vy - v_along * ny, vz - v_along * nz
+        slip = np.sqrt(tx * tx + ty * ty + tz * tz)
+        # mu F_n g(slip) / slip, with no special case at slip = 0: below v_eps it is
+        # mu F_n (2 - s) / v_eps with s = slip / v_eps.
+        s = slip / v_eps
+        per_speed = 1.0 / slip if s >= 1.0 else (2.0 - s) / v_eps
+        scale = -mu * fn * per_speed
+        fx, fy, fz = fn * nx + scale * tx, fn * ny + scale * ty, fn * nz + scale * tz
+        f_n[e] = fn
+        f_t[e, 0], f_t[e, 1], f_t[e, 2] = scale * tx, scale * ty, scale * tz
+        force[0] += fx
+        force[1] += fy
+        force[2] += fz
+        moment[0] += ly * fz - lz * fy
+        moment[1] += lz * fx - lx * fz
+        moment[2] += lx * fy - ly * fx
+    return force, moment, f_n, f_t
