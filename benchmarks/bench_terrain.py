@@ -87,7 +87,7 @@ def main() -> None:
     small = contact_case(sc)
     rows += [
         ("contact evaluation at rest, 1-2 cm", f"{small['contact_us']:.0f} us", "<= 200 us"),
-        (f"  of which {small['rocks_touched']} rock pairs in geometry.py", f"{small['geometry_us']:.0f} us", ""),
+        (f"  its {small['rocks_touched']} rock pairs one by one (polyhedron_contact_elements)", f"{small['geometry_us']:.0f} us", ""),
         ("gap evaluation at rest, 1-2 cm", f"{small['gap_us']:.0f} us", ""),
         ("contact, 40 pressed poses, 1-2 cm", f"{small['pressed_us']:.0f} us", ""),
     ]
@@ -97,7 +97,7 @@ def main() -> None:
     rows += [
         ("contact evaluation at rest, 10x area", f"{large['contact_us']:.0f} us "
          f"({large['contact_us'] / small['contact_us']:.2f}x)", "<= 1.5x"),
-        (f"  of which {large['rocks_touched']} rock pairs in geometry.py", f"{large['geometry_us']:.0f} us", ""),
+        (f"  its {large['rocks_touched']} rock pairs one by one (polyhedron_contact_elements)", f"{large['geometry_us']:.0f} us", ""),
         ("gap evaluation at rest, 10x area", f"{large['gap_us']:.0f} us ({large['gap_us'] / small['gap_us']:.2f}x)", ""),
         ("contact, 40 pressed poses, 10x area", f"{large['pressed_us']:.0f} us "
          f"({large['pressed_us'] / small['pressed_us']:.2f}x)", "<= 1.5x"),
@@ -116,7 +116,7 @@ def main() -> None:
         takeoffs.append(run_s)
         what = (f"v_h {result.takeoff.v_h_m_s:.4f} m/s, theta_h {math.degrees(result.takeoff.theta_h_rad):.1f} deg"
                 if result.takeoff else f"failed: {result.error}")
-        rows.append((f"take-off on {preset} ({what}; settling {settle_s:.1f} s)",
+        rows.append((f"take-off on {preset} ({what}; settling {settle_s:.2f} s)",
                      f"{run_s:.2f} s, {result.rhs_evaluations} rhs", "<= 0.5 s"))
         print(f"  {preset}: take-off in {run_s:.2f} s", flush=True)
     rows.append(("take-off, median over the presets", f"{np.median(takeoffs):.2f} s", "<= 0.5 s"))
