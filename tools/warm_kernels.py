@@ -1,0 +1,34 @@
+"""Compile and cache the Numba kernels of hop_sim (contact geometry, gap, contact wrench).
+
+Run by tools/setup.sh when the kernel sources change, so that the first take-off on rocks, in
+the tests or a demo, loads machine code instead of compiling it (about 20 s once). It goes
+through the paths a take-off uses: settling on a rock field, a contact evaluation, the gap.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+
+def main() -> int:
+    start = time.perf_counter()
+    from hop_sim import config, scenario
+    from hop_sim.geometry import ConvexPolyhedron, polyhedron_contact_elements
+    from hop_sim.terrain import settled_state
+
+    sc = scenario.build(config.load(overrides=["terrain.preset=rocks_11_12cm"]))
+    sim = sc.simulation
+    rest = settled_state(sc, 0.0, 0.0, 0.0)
+    sim.contact_state(rest)
+    sim.gap(rest)
+    cube = ConvexPolyhedron.cube(0.1)
+    polyhedron_contact_elements(cube, cube.transformed(np.eye(3), np.array([0.05, 0.0, 0.0])))
+    print(f"hop_sim kernels compiled and cached in {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
