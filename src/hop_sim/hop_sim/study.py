@@ -3,7 +3,8 @@
 A study is the paper's §2.2 / §3.1 experiment, or a variant of it: a set of *parts*, each a
 cartesian product of terrains x terrain seeds x take-off positions x a grid of config values,
 on top of one base configuration. Every run is one take-off (``follow="takeoff"``) built by
-``scenario.build``, the same path as ``hop takeoff`` and the simulator node.
+``scenario.build``, the same path as ``hop takeoff`` and the simulator node; a control part's
+runs are hops of the trial-hop strategy instead (below).
 
 Study file schema (YAML; every key but ``name`` and ``parts`` optional)::
 
@@ -14,7 +15,7 @@ Study file schema (YAML; every key but ``name`` and ``parts`` optional)::
     output: out/paper              # default for --out (relative to the working directory)
     parts:
       - name: friction_sweep       # unique within the study, [A-Za-z0-9_-]+
-        analysis: friction         # friction | positions | sweep (default sweep), see analysis.py
+        analysis: friction         # friction | positions | sweep (default sweep) | control, see analysis.py
         terrains: [flat, rocks_1_2cm]   # terrain presets (terrain.PRESETS)
         seeds: [0]                 # terrain seeds (default [0])
         set: {brake.t_c_s: 0.05}   # overrides for this part, on top of base
@@ -22,6 +23,26 @@ Study file schema (YAML; every key but ``name`` and ``parts`` optional)::
           contact.friction_mu: [0.15, 0.25]
         positions: {random: 100, seed: 1, margin_m: 0.25}   # or [[x, y], [x, y, yaw], ...]
         fit: proportional          # sweep only: fit v_h = k x through the origin (eq. 30)
+
+A part with ``analysis: control`` plays the trial-hop strategy (SPEC §6) instead of one
+take-off per run; it needs a ``control`` block (``CONTROL_KEYS``; only ``targets_m`` required)::
+
+    control:
+      targets_m: [0.5, 1, 2, 5, 10]     # target hop distances (m)
+      methods: [flat, paper, repeated]   # of hop_control.strategy.METHODS (default: all but shooting)
+      headings_rad: random               # or a list; random: one heading per position, uniform
+      heading_seed: 0                    #   in [-pi, pi), seeded (seed, terrain seed, crc32(preset), i)
+      follow: touchdown                  # or rest: how far each real hop is followed
+      beta_trial_rad_s2: 20.0            # the controller's defaults
+      beta_max_rad_s2: 1000.0
+      g_m_s2: 0.0                        # eq. 31's g; 0: |gravity| at the start
+
+Each of its runs is one (start, grid point, heading, target, method) and one row of the
+``control_runs`` table (``studyio``); the runs of one start, grid point and heading are one
+task, played by ``hop_control.strategy.play`` from the same settled start state (the trial hop,
+each method's real hop, the repeated calibration's second hop). The flat-ground calibration of
+``flat`` is a trial hop on flat ground at the origin with the part's configuration, made once
+per worker and wheel direction.
 
 ``positions`` omitted: the configured start (``start.x_m``, ``start.y_m``, ``start.yaw_rad``;
 by default the terrain origin, as in the paper). ``random``: ``N`` positions uniform on the
@@ -87,7 +108,10 @@ import yaml
 from . import config, scenario, terrain
 from .simulate import HopSimulation
 
-ANALYSES = ("friction", "positions", "sweep")
+ANALYSES = ("friction", "positions", "sweep", "control")
+CONTROL_METHODS = ("flat", "paper", "repeated", "shooting")   # hop_control.strategy.METHODS
+CONTROL_KEYS = {"targets_m", "methods", "headings_rad", "heading_seed", "follow", "beta_trial_rad_s2",
+                "beta_max_rad_s2", "g_m_s2"}
 FITS = ("none", "proportional")
 DEFAULT_MARGIN_M = 0.25
 #: Scheduler options for a LocalCluster: no dashboard, its HTTP routes on a free loopback port.
@@ -96,7 +120,7 @@ LOOPBACK_HTTP = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
 SCHEDULER_TIMEOUT_S = 10.0
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 _TOP_KEYS = {"name", "description", "config", "base", "output", "parts"}
-_PART_KEYS = {"name", "analysis", "terrains", "seeds", "set", "grid", "positions", "fit"}
+_PART_KEYS = {"name", "analysis", "terrains", "seeds", "set", "grid", "positions", "fit", "control"}
 _POSITION_KEYS = {"random", "seed", "margin_m"}
 # Keys a study sets through its own fields; in base / set / grid they would be ambiguous.
 _TERRAIN_KEYS = ("terrain.preset", "terrain.seed")
@@ -130,6 +154,26 @@ class Positions:
 
 
 @dataclass(frozen=True)
+class Control:
+    """A control part's targets, methods, headings and controller settings (module docstring)."""
+
+    targets_m: tuple[float, ...]
+    methods: tuple[str, ...] = ("flat", "paper", "repeated")
+    headings_rad: tuple[float, ...] | None = None   # None: random, one per position
+    heading_seed: int = 0
+    follow: str = "touchdown"
+    beta_trial_rad_s2: float = 20.0
+    beta_max_rad_s2: float = 1000.0
+    g_m_s2: float = 0.0
+
+    def headings(self, terrain_seed: int, preset: str, position: int) -> tuple[float, ...]:
+        if self.headings_rad is not None:
+            return self.headings_rad
+        rng = np.random.default_rng([self.heading_seed, terrain_seed, zlib.crc32(preset.encode()), position])
+        return (float(rng.uniform(-math.pi, math.pi)),)
+
+
+@dataclass(frozen=True)
 class Part:
     name: str
     analysis: str
@@ -139,6 +183,7 @@ class Part:
     grid: dict[str, tuple[Any, ...]]
     positions: Positions
     fit: str = "none"
+    control: Control | None = None
 
 
 @dataclass(frozen=True)
@@ -156,6 +201,17 @@ class Run:
     yaw_rad: float
     overrides: dict[str, Any]
     config: dict[str, Any]
+    #: control runs: target_m, heading_rad, method and the part's controller settings
+    control: dict[str, Any] | None = None
+
+    @property
+    def task(self) -> str:
+        """Runs with the same task are played together: a control part's runs from one start,
+        grid point and heading; any other run alone."""
+        if self.control is None:
+            return self.id
+        shared = {k: v for k, v in self.control.items() if k not in ("target_m", "method")}
+        return run_id(self.part, self.config, shared)
 
 
 @dataclass(frozen=True)
@@ -284,12 +340,62 @@ def _part(where: str, raw: Any, names: set[str]) -> Part:
             raise StudyError(f"{where}: analysis: positions takes no grid (one configuration, many positions)")
         if not positions.random:
             raise StudyError(f"{where}: analysis: positions needs positions: {{random: N, ...}}")
-    return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit)
+    if (analysis == "control") != ("control" in raw):
+        raise StudyError(f"{where}: " + ("analysis: control needs a control block (targets_m, ...)" if "control" not in raw
+                                         else "control: only for analysis: control"))
+    control = _control(f"{where}.control", raw["control"]) if "control" in raw else None
+    if control is not None:
+        for key in ("brake.beta_rad_s2", "brake.pair"):
+            if key in grid:
+                raise StudyError(f"{where}: {key} is chosen by the controller in analysis: control, not by grid")
+    return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit, control)
 
 
-def run_id(part: str, cfg: Mapping[str, Any]) -> str:
+def _control(where: str, raw: Any) -> Control:
+    if not isinstance(raw, Mapping):
+        raise StudyError(f"{where}: must be a mapping with targets_m, methods, ...")
+    _unknown(where, raw, CONTROL_KEYS)
+    targets = raw.get("targets_m")
+    if not (isinstance(targets, list) and targets):
+        raise StudyError(f"{where}.targets_m: must be a non-empty list of distances (m)")
+    targets = [_number(f"{where}.targets_m", t) for t in targets]
+    if min(targets) <= 0 or len(set(targets)) != len(targets):
+        raise StudyError(f"{where}.targets_m = {targets!r}: must be distinct distances > 0 (m)")
+    methods = raw.get("methods", list(Control.methods))
+    if not (isinstance(methods, list) and methods) or len(set(methods)) != len(methods):
+        raise StudyError(f"{where}.methods: must be a non-empty list of distinct methods ({', '.join(CONTROL_METHODS)})")
+    for method in methods:
+        if method not in CONTROL_METHODS:
+            raise StudyError(f"{where}.methods: unknown method {method!r} (available: {', '.join(CONTROL_METHODS)})")
+    headings = raw.get("headings_rad", "random")
+    if headings == "random":
+        headings = None
+    elif isinstance(headings, list) and headings:
+        headings = tuple(_number(f"{where}.headings_rad", h) for h in headings)
+        if len(set(headings)) != len(headings):
+            raise StudyError(f"{where}.headings_rad: repeats a value")
+    else:
+        raise StudyError(f"{where}.headings_rad = {headings!r}: must be random or a non-empty list of angles (rad)")
+    follow = raw.get("follow", "touchdown")
+    if follow not in ("touchdown", "rest"):
+        raise StudyError(f"{where}.follow = {follow!r}: must be touchdown or rest")
+    beta_trial = _number(f"{where}.beta_trial_rad_s2", raw.get("beta_trial_rad_s2", Control.beta_trial_rad_s2))
+    beta_max = _number(f"{where}.beta_max_rad_s2", raw.get("beta_max_rad_s2", Control.beta_max_rad_s2))
+    for key, value in (("beta_trial_rad_s2", beta_trial), ("beta_max_rad_s2", beta_max)):
+        if value <= 0:
+            raise StudyError(f"{where}.{key} = {value!r}: must be > 0")
+    return Control(targets_m=tuple(targets), methods=tuple(methods), headings_rad=headings,
+                   heading_seed=_number(f"{where}.heading_seed", raw.get("heading_seed", 0), integer=True, minimum=0),
+                   follow=follow, beta_trial_rad_s2=beta_trial, beta_max_rad_s2=beta_max,
+                   g_m_s2=_number(f"{where}.g_m_s2", raw.get("g_m_s2", 0.0), minimum=0))
+
+
+def run_id(part: str, cfg: Mapping[str, Any], control: Mapping[str, Any] | None = None) -> str:
     """The id of a run: its inputs, hashed (see the module docstring)."""
-    text = json.dumps({"part": part, "config": dict(cfg)}, sort_keys=True, separators=(",", ":"))
+    inputs = {"part": part, "config": dict(cfg)}
+    if control is not None:
+        inputs["control"] = dict(control)
+    text = json.dumps(inputs, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -374,7 +480,7 @@ def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
             except config.ConfigError as exc:
                 raise StudyError(f"{where}: {exc}") from None
             _check_rock_field(where, terrain_cfg)
-            for start in part.positions.draw(terrain_cfg["terrain.size_m"], seed, preset):
+            for p, start in enumerate(part.positions.draw(terrain_cfg["terrain.size_m"], seed, preset)):
                 for point in grid_points:
                     overrides = {**layer, **point, "terrain.preset": preset, "terrain.seed": seed, **start}
                     try:
@@ -383,10 +489,25 @@ def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
                         raise StudyError(f"{where}: {exc}") from None
                     radius = _validate(where, cfg, checked)
                     _check_position(where, cfg, radius, part.positions)
-                    yield Run(id=run_id(part.name, cfg), part=part.name, index=index, terrain=preset,
-                              terrain_seed=seed, x_m=cfg["start.x_m"], y_m=cfg["start.y_m"],
-                              yaw_rad=cfg["start.yaw_rad"], overrides=overrides, config=cfg)
-                    index += 1
+                    for control in _control_points(part.control, seed, preset, p):
+                        yield Run(id=run_id(part.name, cfg, control), part=part.name, index=index, terrain=preset,
+                                  terrain_seed=seed, x_m=cfg["start.x_m"], y_m=cfg["start.y_m"],
+                                  yaw_rad=cfg["start.yaw_rad"], overrides=overrides, config=cfg, control=control)
+                        index += 1
+
+
+def _control_points(control: Control | None, terrain_seed: int, preset: str, position: int) -> Iterator[dict | None]:
+    """A control part's (heading, target, method) inputs at one position; one ``None`` for
+    other parts."""
+    if control is None:
+        yield None
+        return
+    settings = {"follow": control.follow, "beta_trial_rad_s2": control.beta_trial_rad_s2,
+                "beta_max_rad_s2": control.beta_max_rad_s2, "g_m_s2": control.g_m_s2}
+    for heading in control.headings(terrain_seed, preset, position):
+        for target in control.targets_m:
+            for method in control.methods:
+                yield {"heading_rad": heading, "target_m": target, "method": method, **settings}
 
 
 def _validate(where: str, cfg: dict[str, Any], checked: dict[str, float]) -> float:
@@ -497,6 +618,117 @@ def execute(run: Run) -> dict[str, Any]:
         row["error"] = None if row["ok"] else (result.error or "no take-off")
     row["settle_wall_time_s"] = settle_s
     row["wall_time_s"] = time.perf_counter() - started
+    return row
+
+
+def execute_task(runs: list[Run]) -> list[dict[str, Any]]:
+    """The rows of a task's runs (``Run.task``), in their order: a take-off run alone
+    (``execute``), or a control task (``execute_control``)."""
+    if runs[0].control is None:
+        return [execute(run) for run in runs]
+    return execute_control(runs)
+
+
+# Per worker: flat-ground calibrations (the ``flat`` baseline) by configuration and wheel direction.
+_FLAT: OrderedDict[str, Any] = OrderedDict()
+
+
+def _flat_calibration(cfg: dict[str, Any], pair: str, sign: float, settings):
+    from hop_control import strategy
+
+    flat_cfg = {**cfg, "terrain.preset": "flat", "terrain.seed": 0, "start.x_m": 0.0, "start.y_m": 0.0,
+                "start.yaw_rad": 0.0}
+    key = json.dumps({"config": {k: v for k, v in flat_cfg.items() if not k.startswith("brake.")}, "pair": pair,
+                      "sign": sign, "beta_trial": settings.beta_trial_rad_s2}, sort_keys=True)
+
+    def make():
+        built = scenario.build(flat_cfg)
+        return strategy.trial(built.simulation, built.start_state(), pair, sign, settings)[0]
+    return _cached(_FLAT, key, _MAX_SETTLED, make)
+
+
+def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
+    """Play one control task (runs of one start, grid point and heading) with
+    ``hop_control.strategy.play``; one row per run (``studyio.CONTROL_OUTPUT_COLUMNS``). Never
+    raises for a bad run: a failure is a row with ``ok = False`` and the error."""
+    from hop_control import strategy
+
+    started = time.perf_counter()
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    first = runs[0]
+    cfg, control = first.config, first.control
+    targets = list(dict.fromkeys(run.control["target_m"] for run in runs))
+    methods = list(dict.fromkeys(run.control["method"] for run in runs))
+    settle_s = 0.0
+    try:
+        built = _scenario(cfg)
+        t0 = time.perf_counter()
+        state = _start(built)
+        settle_s = time.perf_counter() - t0
+        sim = built.simulation
+        g = control["g_m_s2"] or float(np.linalg.norm(sim.gravity.acceleration(state[0:3])))
+        settings = strategy.Settings(g_m_s2=g, omega_f0_rad_s=abs(cfg["brake.omega_f0_rad_s"]), t_c_s=cfg["brake.t_c_s"],
+                                     beta_trial_rad_s2=control["beta_trial_rad_s2"],
+                                     beta_max_rad_s2=control["beta_max_rad_s2"], follow=control["follow"])
+        pair, sign, heading = strategy.direction(control["heading_rad"], state)
+        flat = _flat_calibration(cfg, pair, sign, settings) if "flat" in methods else None
+        trial, outcomes = strategy.play(sim, state, control["heading_rad"], targets, methods, settings, flat)
+    except Exception as exc:  # noqa: BLE001 - any failure of a task is its runs' result
+        error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+        return [{"ok": False, "error": error, "worker": worker, "settle_wall_time_s": settle_s,
+                 "wall_time_s": time.perf_counter() - started} for _ in runs]
+    by_key = {(o.target_m, o.method): o for o in outcomes}
+    rows = []
+    for run in runs:
+        row = control_row(by_key[(run.control["target_m"], run.control["method"])], trial, settings)
+        row.update(planned_heading_rad=heading, wheel_pair=pair, omega_sign=sign, worker=worker, settle_wall_time_s=settle_s, task_wall_time_s=time.perf_counter() - started)
+        rows.append(row)
+    return rows
+
+
+def control_row(outcome, trial, settings) -> dict[str, Any]:
+    """A control run's outputs (``studyio.CONTROL_OUTPUT_COLUMNS``) from its
+    ``hop_control.strategy.Outcome``, the task's trial hop and its ``strategy.Settings``."""
+    row: dict[str, Any] = {"ok": False, "error": outcome.error}
+    if trial is not None and trial.result.takeoff is not None:
+        t = trial.result.takeoff
+        row.update(trial_v_h_m_s=t.v_h_m_s, trial_theta_h_rad=t.theta_h_rad,
+                   trial_k_m_s=t.v_h_m_s / trial.beta_rad_s2, trial_wall_time_s=trial.wall_time_s)
+    cal, plan, hop = outcome.calibration, outcome.plan, outcome.hop
+    if cal is not None:
+        row.update(k_m_s=cal.k_m_s, theta_cal_rad=cal.theta_h_rad, g_m_s2=settings.g_m_s2)
+    if plan is not None:
+        row.update(beta_rad_s2=plan.beta_rad_s2, predicted_v_h_m_s=plan.v_h_m_s,
+                   predicted_flight_time_s=plan.flight_time_s, plan_wall_time_s=outcome.plan_wall_time_s)
+    if outcome.first is not None:
+        f = outcome.first.result
+        row.update(first_beta_rad_s2=outcome.first.beta_rad_s2,
+                   first_touchdown_m=None if f.touchdown is None else f.touchdown.distance_m)
+    if hop is None:
+        return row
+    r = hop.result
+    row.update(hop_wall_time_s=hop.wall_time_s, rhs_evaluations=r.rhs_evaluations, bounces=r.bounces)
+    cost = hop.wall_time_s + (outcome.first.wall_time_s if outcome.first is not None else 0.0)
+    if outcome.method != "flat" and trial is not None:
+        cost += trial.wall_time_s
+    row["wall_time_s"] = cost + outcome.plan_wall_time_s
+    target = outcome.target_m
+    if r.takeoff is not None:
+        to = r.takeoff
+        row.update(v_h_m_s=to.v_h_m_s, theta_h_rad=to.theta_h_rad, real_k_m_s=to.v_h_m_s / hop.beta_rad_s2,
+                   takeoff_x_m=to.position_m[0], takeoff_y_m=to.position_m[1], takeoff_z_m=to.position_m[2])
+    if r.touchdown is not None and r.takeoff is not None:
+        td = r.touchdown
+        row.update(touchdown_m=td.distance_m, touchdown_error_m=td.distance_m - target,
+                   touchdown_rel_error=(td.distance_m - target) / target,
+                   flight_time_s=td.time_s - r.takeoff.time_s,
+                   touchdown_x_m=td.position_m[0], touchdown_y_m=td.position_m[1])
+    if r.settled is not None:
+        rest = r.settled
+        row.update(rest_m=rest.distance_m, rest_error_m=rest.distance_m - target,
+                   rest_rel_error=(rest.distance_m - target) / target)
+    row["ok"] = bool(r.ok and r.touchdown is not None and (settings.follow != "rest" or r.settled is not None))
+    row["error"] = None if row["ok"] else (r.error or "no touchdown")
     return row
 
 
@@ -612,22 +844,28 @@ def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, sc
         outcome = Outcome(total=len(study.runs), skipped=len(study.runs) - len(todo))
         bar = Progress(len(todo), enabled=progress)
         if todo:
+            tasks: dict[str, list[Run]] = {}
+            for run in todo:
+                tasks.setdefault(run.task, []).append(run)
             with dask_client(workers, scheduler) as client:
                 bar.restart()
-                # Keys by run id: a scheduler shared by two copies of a study computes each run once.
-                by_key = {f"hop-run-{run.id}": run for run in todo}
-                futures = client.map(execute, todo, key=list(by_key), pure=False)
+                # Keys by task (a take-off's is its run id): a scheduler shared by two copies of a
+                # study computes each task once.
+                by_key = {f"hop-run-{task}": runs for task, runs in tasks.items()}
+                futures = client.map(execute_task, list(by_key.values()), key=list(by_key), pure=False)
                 for future in as_completed(futures):
-                    run = by_key[future.key]
+                    runs = by_key[future.key]
                     try:
-                        row = future.result()
-                    except Exception:  # noqa: BLE001 - a dead worker loses this run, not the study
-                        outcome.lost += 1
-                        bar.update(False)
+                        rows = future.result()
+                    except Exception:  # noqa: BLE001 - a dead worker loses this task, not the study
+                        outcome.lost += len(runs)
+                        for _ in runs:
+                            bar.update(False)
                         continue
-                    store.add(study.name, run, row)
-                    outcome.finished += 1
-                    outcome.failed += not row["ok"]
-                    bar.update(bool(row["ok"]))
+                    for run, row in zip(runs, rows):
+                        store.add(study.name, run, row)
+                        outcome.finished += 1
+                        outcome.failed += not row["ok"]
+                        bar.update(bool(row["ok"]))
     outcome.wall_time_s = time.monotonic() - started
     return outcome

@@ -1,0 +1,176 @@
+"""The trial-hop strategy (paper §3.2, SPEC §6) played on a simulation, without ROS.
+
+The controller node does trial hop -> ``planner.calibrate`` -> ``planner.plan_hop`` (or
+``plan_hop_shooting``) -> real hop through the simulator's action; this module makes the same
+planner calls on a ``hop_sim.simulate.HopSimulation`` directly, for studies (``hop study`` with
+``analysis: control``). It knows four ways to choose beta for a target (``METHODS``):
+
+- ``flat``: no trial hop; k and theta_h from a trial hop on flat ground (a calibration made
+  once, elsewhere, passed in), beta by eq. 31;
+- ``paper``: the paper's strategy: a trial hop at ``beta_trial`` from the start, eq. 30, eq. 31;
+- ``repeated``: after the paper's real hop, k and theta_h again from that hop's own take-off
+  (``k2 = v_h / beta``, eq. 30 at the real beta), a second hop planned by eq. 31 to the same
+  target from the same start: what a refined next hop achieves;
+- ``shooting``: the trial's calibration, beta by ``plan_hop_shooting`` (the ballistic flight
+  integrated in the actual field and frame), flying from the rover's (x, y) at the trial's
+  take-off height, as the node does.
+
+Every hop starts from the same state (the rover at rest at its start): the trial hop's rover is
+put back. The paper's strategy assumes that the trial's take-off is representative of the spot
+the real hop leaves from; starting both from one state measures exactly that assumption (and
+the planner), and makes the methods' hops paired: same spot, same heading. The node instead
+hops again from where the trial came to rest, a different spot whenever the trial moved the
+rover; that adds the spot-to-spot scatter of the take-off, which the positions of a study
+already sample.
+
+Heading: ``planner.choose_direction`` with the rover's yaw, as in the node: the rover hops
+along the body direction nearest the requested heading (wheel pair and sign of omega_f0).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from hop_sim.flywheel import BrakeCommand
+from hop_sim.simulate import HopResult, HopSimulation
+
+from .planner import Calibration, Plan, PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting
+
+METHODS = ("flat", "paper", "repeated", "shooting")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The controller's parameters (``controller_node.PARAMETERS``) and how far to follow a
+    real hop (``"touchdown"`` or ``"rest"``). ``g_m_s2`` is eq. 31's g."""
+
+    g_m_s2: float
+    omega_f0_rad_s: float
+    t_c_s: float
+    beta_trial_rad_s2: float = 20.0
+    beta_max_rad_s2: float = 1000.0
+    follow: str = "touchdown"
+
+
+@dataclass(frozen=True)
+class Hop:
+    beta_rad_s2: float
+    result: HopResult
+    wall_time_s: float
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One method's hop to one target. ``calibration``: what the plan used; ``plan``; ``hop``:
+    the hop executed (the second one for ``repeated``, whose first is ``first``). ``error``:
+    why there is no hop (a refused plan, a trial or hop that failed)."""
+
+    method: str
+    target_m: float
+    calibration: Calibration | None = None
+    plan: Plan | None = None
+    hop: Hop | None = None
+    first: Hop | None = None
+    plan_wall_time_s: float = 0.0
+    error: str | None = None
+
+
+def yaw_of(state: np.ndarray) -> float:
+    """The rover's yaw (rad) from its state's quaternion (x, y, z, w), as the node reads it."""
+    x, y, z, w = (float(c) for c in state[6:10])
+    return math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
+
+
+def run_hop(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, beta: float, settings: Settings,
+            follow: str) -> Hop:
+    """One hop from ``state`` at ``beta``, the brake starting at t = 0."""
+    brake = BrakeCommand(pair=pair, omega_f0_rad_s=sign * settings.omega_f0_rad_s, beta_rad_s2=beta,
+                         t_c_s=settings.t_c_s, t_start_s=0.0)
+    started = time.perf_counter()
+    result = sim.run(state, brake, t0=0.0, follow=follow)
+    return Hop(beta, result, time.perf_counter() - started)
+
+
+def _calibration(hop: Hop) -> Calibration:
+    """Eq. 30 from a hop's take-off, as the node calibrates from its trial hop's."""
+    if hop.result.takeoff is None:
+        raise PlanError(f"the hop at beta = {hop.beta_rad_s2:.4g} rad/s^2 did not take off: "
+                        f"{hop.result.error or 'no take-off'}")
+    t = hop.result.takeoff
+    return calibrate(t.v_h_m_s, hop.beta_rad_s2, t.theta_h_rad, *t.position_m)
+
+
+def trial(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings) -> tuple[Calibration, Hop]:
+    """The trial hop at ``beta_trial`` (followed to take-off) and its calibration."""
+    hop = run_hop(sim, state, pair, sign, settings.beta_trial_rad_s2, settings, "takeoff")
+    return _calibration(hop), hop
+
+
+def plan(method: str, target_m: float, cal: Calibration, sim: HopSimulation, settings: Settings, heading_rad: float,
+         state: np.ndarray) -> Plan:
+    """The controller node's planner call for ``method``: eq. 31 (``plan_hop``) or shooting
+    (``plan_hop_shooting`` from the rover's (x, y) at the calibration's take-off height)."""
+    if method == "shooting":
+        return plan_hop_shooting(target_m, cal, sim.gravity, settings.beta_max_rad_s2, settings.omega_f0_rad_s,
+                                 settings.t_c_s, heading_rad, position_m=(float(state[0]), float(state[1]), cal.z_m))
+    return plan_hop(target_m, cal, settings.g_m_s2, settings.beta_max_rad_s2, settings.omega_f0_rad_s, settings.t_c_s)
+
+
+def direction(heading_rad: float, state: np.ndarray) -> tuple[str, float, float]:
+    """(wheel pair, sign of omega_f0, planned heading) for ``heading_rad`` from ``state``."""
+    return choose_direction(heading_rad, yaw_of(state))
+
+
+def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, methods, settings: Settings,
+         flat: Calibration | None = None) -> tuple[Hop | None, list[Outcome]]:
+    """Every method of ``methods`` to every target, all from ``state``; returns the trial hop
+    (None if no method needs it) and one ``Outcome`` per target and method, in that order.
+    ``flat``: the flat-ground calibration, needed by ``"flat"``. Hops at the same beta are
+    simulated once (the flat-ground baseline on flat ground is the paper's hop)."""
+    pair, sign, heading = direction(heading_rad, state)
+    hops: dict[float, Hop] = {}
+
+    def hop_at(beta: float) -> Hop:
+        if beta not in hops:
+            hops[beta] = run_hop(sim, state, pair, sign, beta, settings, settings.follow)
+        return hops[beta]
+
+    cal: Calibration | None = None
+    trial_hop: Hop | None = None
+    trial_error: str | None = None
+    if set(methods) - {"flat"}:
+        try:
+            cal, trial_hop = trial(sim, state, pair, sign, settings)
+        except PlanError as exc:
+            trial_error = f"trial hop: {exc}"
+    outcomes = []
+    for target in targets_m:
+        for method in methods:
+            if method != "flat" and cal is None:
+                outcomes.append(Outcome(method, target, error=trial_error))
+                continue
+            used = flat if method == "flat" else cal
+            started = time.perf_counter()
+            try:
+                if used is None:
+                    raise PlanError("no flat-ground calibration given")
+                chosen = plan("shooting" if method == "shooting" else "paper", target, used, sim, settings, heading,
+                              state)
+                planned = time.perf_counter() - started
+                if method != "repeated":
+                    outcomes.append(Outcome(method, target, used, chosen, hop_at(chosen.beta_rad_s2),
+                                            plan_wall_time_s=planned))
+                    continue
+                first = hop_at(chosen.beta_rad_s2)
+                refined = _calibration(first)
+                again = time.perf_counter()
+                second = plan("paper", target, refined, sim, settings, heading, state)
+                outcomes.append(Outcome(method, target, refined, second, hop_at(second.beta_rad_s2), first,
+                                        plan_wall_time_s=planned + time.perf_counter() - again))
+            except PlanError as exc:
+                outcomes.append(Outcome(method, target, used, error=str(exc)))
+    return trial_hop, outcomes

@@ -1,0 +1,143 @@
+"""The control study (issue 7): the trial-hop strategy played on the simulation, its study
+rows, resuming, and the study file's validation."""
+
+import math
+import pathlib
+import sqlite3
+
+import pytest
+
+from hop_control import strategy
+from hop_sim import cli, config, scenario, study, studyio
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+STUDIES = ROOT / "config" / "studies"
+TAKEOFF_YAML = ROOT / "config" / "takeoff.yaml"
+
+
+def _flat_play(targets, methods=("paper", "repeated")):
+    """The strategy on flat ground in the paper's uniform gravity, hopping along +x."""
+    built = scenario.build(config.load(TAKEOFF_YAML, []))
+    settings = strategy.Settings(g_m_s2=1.0e-4, omega_f0_rad_s=built.config["brake.omega_f0_rad_s"],
+                                 t_c_s=built.config["brake.t_c_s"])
+    trial, outcomes = strategy.play(built.simulation, built.start_state(), 0.0, targets, methods, settings)
+    return trial, {(o.target_m, o.method): o for o in outcomes}
+
+
+def _error(outcome) -> float:
+    return (outcome.hop.result.touchdown.distance_m - outcome.target_m) / outcome.target_m
+
+
+def test_paper_strategy_lands_a_2m_hop_on_flat_ground_within_6_percent_short():
+    trial, by = _flat_play([2.0], ("paper",))
+    paper = by[(2.0, "paper")]
+    # The trial at 20 rad/s^2 calibrates k = 3.243e-4 m s, theta_h = 65.77 deg; eq. 31 asks for
+    # beta = 50.41 rad/s^2, and the first touchdown is 1.907 m away: -4.6%. Short because v_h
+    # grows less than beta (k 2% lower at 50 rad/s^2) and the cube's corner touches down while
+    # its centre of mass is still above its take-off height.
+    assert trial.result.takeoff.v_h_m_s / 20.0 == pytest.approx(3.243e-4, rel=1e-3)
+    assert paper.plan.beta_rad_s2 == pytest.approx(50.41, rel=1e-3)
+    assert -0.06 < _error(paper) < -0.03
+    assert paper.hop.result.takeoff.theta_h_rad == pytest.approx(trial.result.takeoff.theta_h_rad, abs=math.radians(0.05))
+
+
+def test_repeated_calibration_lands_closer_than_the_single_one_on_flat_ground():
+    _, by = _flat_play([0.5, 2.0, 5.0])
+    # Measured: paper -4.7 / -4.6 / -7.3%, repeated -3.8 / -0.4 / -0.5%: the second hop's k is
+    # measured at nearly its own beta; what is left is the touchdown geometry.
+    for target in (0.5, 2.0, 5.0):
+        paper, repeated = by[(target, "paper")], by[(target, "repeated")]
+        assert repeated.first is paper.hop   # the refinement uses the paper's real hop itself
+        assert repeated.calibration.k_m_s == pytest.approx(paper.hop.result.takeoff.v_h_m_s / paper.plan.beta_rad_s2)
+        assert abs(_error(repeated)) < abs(_error(paper)), target
+    assert abs(_error(by[(2.0, "repeated")])) < 0.02
+
+
+def test_a_rock_start_hops_to_first_touchdown_through_the_study_worker(tmp_path):
+    # One task on the 1-2 cm rocks: settle, trial, paper hop to first touchdown (the flight
+    # search asks the rock gap far below the ground at the end of its window).
+    text = (f"name: rock\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: r\n    analysis: control\n"
+            "    terrains: [rocks_1_2cm]\n    positions: [[0.3, -0.4]]\n"
+            "    control: {targets_m: [1.0], methods: [paper], headings_rad: [0.0]}\n")
+    path = tmp_path / "rock.yaml"
+    path.write_text(text)
+    runs = study.load_study(path).runs
+    (row,) = study.execute_task(list(runs))
+    assert row["ok"], row["error"]
+    assert 0.7 < row["touchdown_m"] < 1.3 and row["touchdown_rel_error"] == pytest.approx(row["touchdown_m"] - 1.0)
+    assert row["trial_k_m_s"] == pytest.approx(row["k_m_s"]) and row["bounces"] == 1
+
+
+def _write(tmp_path: pathlib.Path, control: str, extra: str = "") -> pathlib.Path:
+    path = tmp_path / "c.yaml"
+    path.write_text(f"name: c\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: p\n    analysis: control\n"
+                    f"    terrains: [flat]\n{extra}    control: {control}\n")
+    return path
+
+
+def test_control_study_rows_have_the_stated_columns_and_a_rerun_skips_them(tmp_path):
+    path = _write(tmp_path, "{targets_m: [1.0, 2.0], methods: [flat, paper, repeated], headings_rad: [0.0]}")
+    spec = study.load_study(path)
+    assert len(spec.runs) == 6 and len({r.task for r in spec.runs}) == 1
+    out = study.prepare_output(tmp_path / "out")
+    first = study.run_study(spec, out, workers=1)
+    assert (first.total, first.finished, first.failed, first.lost) == (6, 6, 0, 0)
+    with sqlite3.connect(out / "results.sqlite") as con:
+        columns = [c[1] for c in con.execute("PRAGMA table_info(control_runs)")]
+    assert tuple(columns) == studyio.CONTROL_INPUT_COLUMNS + studyio.CONTROL_OUTPUT_COLUMNS
+    with studyio.ResultStore(out / "results.sqlite") as store:
+        rows = store.rows()
+    assert sorted(r["id"] for r in rows) == sorted(r.id for r in spec.runs)
+    for r in rows:
+        assert r["ok"] and r["error"] is None
+        for key in ("target_m", "heading_rad", "method", "touchdown_m", "touchdown_error_m", "touchdown_rel_error",
+                    "beta_rad_s2", "k_m_s", "trial_theta_h_rad", "theta_h_rad", "trial_v_h_m_s", "v_h_m_s",
+                    "wall_time_s", "hop_wall_time_s"):
+            assert r[key] is not None, key
+        assert r["touchdown_error_m"] == pytest.approx(r["touchdown_m"] - r["target_m"])
+        assert r["rest_m"] is None   # followed to first touchdown only
+    # On flat ground the flat-ground calibration is the trial's: the same beta, the same hop.
+    by = {(r["target_m"], r["method"]): r for r in rows}
+    assert by[(2.0, "flat")]["beta_rad_s2"] == by[(2.0, "paper")]["beta_rad_s2"]
+    again = study.run_study(spec, out, workers=1)
+    assert (again.skipped, again.finished) == (6, 0)
+
+
+@pytest.mark.parametrize("control, extra, words", [
+    ("{targets_m: [1.0], colour: red}", "", "unknown key 'colour'"),
+    ("{targets_m: []}", "", "targets_m: must be a non-empty list"),
+    ("{targets_m: [1.0, -2.0]}", "", "must be distinct distances > 0"),
+    ("{targets_m: [1.0], methods: [paper, oracle]}", "", "unknown method 'oracle'"),
+    ("{targets_m: [1.0], follow: apex}", "", "follow = 'apex'"),
+    ("{targets_m: [1.0], headings_rad: north}", "", "headings_rad = 'north'"),
+    ("{targets_m: [1.0], beta_trial_rad_s2: 0}", "", "beta_trial_rad_s2 = 0.0: must be > 0"),
+    ("{targets_m: [1.0]}", "    grid: {brake.beta_rad_s2: [20.0, 40.0]}\n", "chosen by the controller"),
+])
+def test_bad_control_block_is_a_one_line_error_before_any_run(tmp_path, capsys, control, extra, words):
+    out = tmp_path / "out"
+    assert cli.main(["study", str(_write(tmp_path, control, extra)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("hop: ") and words in err, err
+    assert not out.exists()
+
+
+def test_control_block_and_analysis_come_together(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("name: c\nparts:\n  - name: p\n    analysis: control\n    terrains: [flat]\n")
+    with pytest.raises(study.StudyError, match="needs a control block"):
+        study.load_study(path)
+    path.write_text("name: c\nparts:\n  - name: p\n    analysis: positions\n    terrains: [flat]\n"
+                    "    positions: {random: 2}\n    control: {targets_m: [1.0]}\n")
+    with pytest.raises(study.StudyError, match="only for analysis: control"):
+        study.load_study(path)
+
+
+@pytest.mark.parametrize("name", ["control", "control_full"])
+def test_shipped_control_studies_are_valid(name):
+    s = study.load_study(STUDIES / f"{name}.yaml")
+    assert s.name == name and all(p.analysis == "control" for p in s.parts)
+    targets = {r.control["target_m"] for r in s.runs}
+    assert min(targets) == 0.5 and max(targets) == 10.0
+    assert {r.control["method"] for r in s.runs} == {"flat", "paper", "repeated", "shooting"}
+    assert {"flat", "rocks_1_2cm", "rocks_11_12cm"} <= {r.terrain for r in s.runs}
+    assert all(r.control["beta_trial_rad_s2"] == 20.0 for r in s.runs)
