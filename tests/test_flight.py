@@ -153,20 +153,26 @@ def test_closed_form_applies_only_to_uniform_gravity_an_isotropic_rover_and_idle
 
 
 def test_first_touchdown_of_the_paper_hop_is_the_integrated_one():
-    # LSODA at rtol 1e-8 carries ~6e-6 s of its own error into this 590 s flight: changing
-    # only hop.max_time_s (which changes nothing but its step sequence) moves its touchdown
-    # by that much. The analytic-integrated difference shrinks with the tolerance (1.4e-6 s
-    # at rtol 1e-8, 1.2e-7 s at 1e-9, 1e-10 s at 1e-10): the integrator converges to the
-    # closed form.
+    # Compared at rtol 1e-10, where the integrator's own error is small. At the default 1e-8
+    # LSODA carries ~1e-5 s of error into this 590 s flight, and how much depends on its step
+    # sequence: a change of the take-off state by rounding (the contact wrench's summation
+    # order) moved the difference from 1.4e-6 to 1.7e-5 s. It shrinks with the tolerance
+    # (1.4e-7 s at rtol 1e-9, 1.1e-9 s at 1e-10): the integrator converges to the closed form.
     sc = _paper()
-    exact = _flight_path(sc, True).run(sc.start_state(), sc.brake, follow="touchdown")
-    stepped = _flight_path(sc, False).run(sc.start_state(), sc.brake, follow="touchdown")
+    s = sc.simulation
+
+    def path(analytic: bool) -> HopSimulation:
+        settings = dataclasses.replace(s.integrator, rtol=1e-10, analytic_flight=analytic)
+        return HopSimulation(s.model, s.contact, s.terrain, s.gravity, settings, s.hop)
+
+    exact = path(True).run(sc.start_state(), sc.brake, follow="touchdown")
+    stepped = path(False).run(sc.start_state(), sc.brake, follow="touchdown")
     assert exact.ok and stepped.ok, (exact.error, stepped.error)
     assert exact.takeoff == stepped.takeoff
     assert exact.touchdown.time_s == pytest.approx(590.63, abs=0.01)
-    assert exact.touchdown.time_s == pytest.approx(stepped.touchdown.time_s, abs=1e-5)
-    assert exact.touchdown.distance_m == pytest.approx(stepped.touchdown.distance_m, abs=1e-6)
-    assert np.allclose(exact.touchdown.velocity_m_s, stepped.touchdown.velocity_m_s, rtol=0, atol=1e-9)
+    assert exact.touchdown.time_s == pytest.approx(stepped.touchdown.time_s, abs=1e-8)
+    assert exact.touchdown.distance_m == pytest.approx(stepped.touchdown.distance_m, abs=1e-9)
+    assert np.allclose(exact.touchdown.velocity_m_s, stepped.touchdown.velocity_m_s, rtol=0, atol=1e-11)
     assert exact.rhs_evaluations < 0.01 * stepped.rhs_evaluations
 
 

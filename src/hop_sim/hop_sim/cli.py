@@ -206,8 +206,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
     def stop(signum, frame):
         raise KeyboardInterrupt
 
-    # SIGTERM ends the study like Ctrl-C: the cluster is shut down, finished rows are kept.
+    # SIGTERM ends the study like Ctrl-C: the cluster is shut down, finished rows are kept. So
+    # does SIGINT even where it was inherited as ignored (a study started in the background of
+    # a non-interactive shell).
     previous = signal.signal(signal.SIGTERM, stop)
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         outcome = study.run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.json)
     except study.StudyError as exc:
@@ -220,8 +223,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
         return 130
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
     rows = analysis.load_rows(out, [run.id for run in spec.runs])
     csv_path = studyio.export_csv(rows, out / "results.csv", spec.varied_keys)
+    if any("method" in r for r in rows):
+        studyio.export_control_csv(rows, out / "control.csv")
     summary = analysis.analyze(spec, rows, out, outcome)
     if args.json:
         print(json.dumps({"study": spec.name, "out": str(out), "runs": outcome.total, "skipped": outcome.skipped,
