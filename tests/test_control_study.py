@@ -68,6 +68,25 @@ def test_a_rock_start_hops_to_first_touchdown_through_the_study_worker(tmp_path)
     assert row["trial_k_m_s"] == pytest.approx(row["k_m_s"]) and row["bounces"] == 1
 
 
+def test_on_ryugus_equator_the_shooting_planner_lands_closer_than_eq_31_in_the_full_simulation(tmp_path):
+    # The same settled start and trial hop, two real rigid-body hops east (take-off, integrated
+    # flight in Ryugu's spinning point-mass field, touchdown): eq. 31 overshoots (centrifugal
+    # lift and Coriolis; measured +9.95%), the shooting planner is left with the take-off
+    # model's shortfall (measured -5.38%; docs/control.md).
+    text = (f"name: ryugu\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: r\n    analysis: control\n"
+            "    terrains: [flat]\n"
+            "    set: {gravity.model: point_mass, gravity.body: ryugu, gravity.latitude_deg: 0.0}\n"
+            "    control: {targets_m: [2.0], methods: [paper, shooting], headings_rad: [0.0], follow: touchdown}\n")
+    path = tmp_path / "ryugu.yaml"
+    path.write_text(text)
+    rows = {r.control["method"]: row for r, row in zip(study.load_study(path).runs,
+                                                        study.execute_task(list(study.load_study(path).runs)))}
+    assert all(row["ok"] for row in rows.values()), [row["error"] for row in rows.values()]
+    paper, shooting = rows["paper"]["touchdown_rel_error"], rows["shooting"]["touchdown_rel_error"]
+    print(f"Ryugu equator, 2 m east: eq. 31 {paper:+.2%}, shooting {shooting:+.2%}")
+    assert paper > 0.08 and abs(shooting) < abs(paper)
+
+
 def _write(tmp_path: pathlib.Path, control: str, extra: str = "") -> pathlib.Path:
     path = tmp_path / "c.yaml"
     path.write_text(f"name: c\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: p\n    analysis: control\n"
