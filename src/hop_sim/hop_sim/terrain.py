@@ -764,9 +764,9 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
        supports, with no bounce: the paper places its rover at rest, and how it came to rest is
        not part of its study. With ``dynamic=True``, or if the quasi-static path finds no rest
        (a support that friction cannot hold, no next contact, too many pivots), the rover is
-       released at rest and integrated with the model as it is (``HopSimulation.settle``) until
-       at rest in contact by the hop's rest test (``hop.settle_speed_m_s`` for
-       ``hop.settle_time_s``).
+       released at rest, where that path ended or else where it was lowered, and integrated
+       with the model as it is (``HopSimulation.settle``) until at rest in contact by the
+       hop's rest test (``hop.settle_speed_m_s`` for ``hop.settle_time_s``).
     3. The pose is finished statically: height and tilt are adjusted until the springs
        (eq. 8) carry the weight with no tilting moment. (Integrating that last part would
        take minutes: eq. 9 scales the damping with the depth, here a fraction of a
@@ -809,6 +809,8 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
             static = _static_pose(sim, tipped)
             if static is not tipped and _held_by_friction(sim, static):
                 return static
+            # Released where the quasi-static path ended, on the supports it found.
+            state = tipped
     rest = sim.settle(state, max_time_s)
     rest[3:6] = 0.0
     rest[10:13] = 0.0
