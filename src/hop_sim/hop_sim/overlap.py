@@ -1,10 +1,19 @@
-"""Compiled overlap of two convex polyhedra and its column decomposition (Numba).
+"""Compiled contact geometry of the rover and the rocks (Numba).
 
-This is steps 1-4 of ``geometry.py``'s construction, for a rover polyhedron and a rock,
-written as one compiled kernel (``pair_elements``) because the array version spends its time
-on hundreds of numpy calls on arrays of a few dozen numbers: one rock pair cost 0.3-1 ms
-there, and a take-off on a rock field evaluates thousands of them. The arithmetic is the same,
-operation for operation, so the two agree to rounding:
+The rock side of ``terrain.RockTerrain``'s two questions, and steps 1-4 of ``geometry.py``'s
+construction for a rover polyhedron and a rock, as compiled kernels: the array versions spent
+their time on hundreds of numpy calls on arrays of a few dozen numbers (one rock pair cost
+0.3-1 ms, and a take-off on a rock field evaluates thousands). The arithmetic is the same,
+operation for operation, so the results agree to rounding.
+
+- ``pair_elements`` / ``rocks_elements``: the contact elements of the rover with one rock, or
+  with each of a list of rocks packed into shared arrays, concatenated;
+- ``overlapping``: the rocks the rover overlaps (grid cells, bounds, ``separations``);
+- ``terrain_gap``: the terrain's gap (``RockTerrain.gap``);
+- ``separations``: the separating-axis values ``h_k`` of the terrain module's docstring;
+- ``overlap_vertices``: the corners of an overlap (the contact patch, for settling).
+
+Steps of a rock pair:
 
 1. Overlap: the body with more faces is cut by each face plane of the other that some of its
    vertices lie beyond (``_cut``). A cut keeps the vertices with ``s = n . x - d <= 0``, adds
@@ -25,9 +34,9 @@ operation for operation, so the two agree to rounding:
 
 Polyhedra are passed as the arrays of ``geometry.ConvexPolyhedron``: vertices (n, 3), face
 vertex indices padded by repeating the last (F, M), face vertex counts (F,), outward unit
-normals (F, 3), offsets (F,). Inside the kernel a polyhedron's faces are one flat index list
+normals (F, 3), offsets (F,). Inside the kernels a polyhedron's faces are one flat index list
 with per-face start and count. Compiled on first use and cached next to this file
-(``cache=True``), so later processes load machine code.
+(``cache=True``; ``tools/setup.sh`` does it once), so later processes load machine code.
 """
 
 from __future__ import annotations
@@ -35,7 +44,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "overlap_vertices", "pair_elements", "rocks_elements", "separations"]
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "overlap_vertices", "overlapping", "pair_elements", "rocks_elements",
+           "rover_planes", "separations", "terrain_gap"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
 VERTICAL_TOL = 1e-12

@@ -39,7 +39,9 @@ overlap one another; a rover pressed into such a shared volume is pushed by both
 Contact queries look only at rocks near the rover: a uniform grid of cells one largest rock
 wide, rocks listed cell by cell, gives the rocks whose bounding boxes are near the rover's in
 time independent of the rock count (``_near``). Per-rock arrays are precomputed at build:
-the cut rock's vertices, its face axes with its extent along them, its edge directions.
+the cut rock's vertices, its face axes with its extent along them, its edge directions. The
+queries of ``elements`` and ``gap`` run as compiled kernels on these arrays (``overlap.py``);
+the cut rocks a contact needs are built on first touch and packed for them.
 
 The separation ``h_k`` of the rover and rock ``k`` (``gap``; ``elements`` also uses it to skip
 the rocks the rover does not overlap) is a separating-axis value. With ``s_face`` the largest
