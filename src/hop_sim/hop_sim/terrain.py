@@ -831,14 +831,16 @@ def _tip_to_rest(sim, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """The rover of ``state`` (just touching the terrain, at rest) tipped quasi-statically
     onto supports that hold it, or ``None`` if that path ends nowhere (see ``settled_state``).
 
-    Each step reads the supports, the corners of the contact patches of the rover's hull grown
-    about its centre of mass until each face has moved out by at least ``_PROBE_DEPTH_M`` (so
-    that contacts on the rover's sides count, and pivots left ``_PIVOT_LIFT_M`` clear). If the centre of mass, seen from above, is inside their convex
-    hull (by more than ``_PIVOT_TOL_M``), the rover rests. Otherwise it pivots about the
-    point of that hull nearest the centre of mass: about the support there, or about the hull
-    edge there, lifted ``_PIVOT_LIFT_M`` so that the pivot itself reads as clear, in the sense
-    that lowers the centre of mass. It turns by the smallest angle at which the gap closes:
-    stepping by ``_PIVOT_STEP_RAD``, then bisecting down to ``_PIVOT_TOL_M`` of motion.
+    Each step reads the supports: the corners of the contact patches of the rover's hull,
+    grown about its centre of mass until each face has moved out by at least
+    ``_PROBE_DEPTH_M`` (so that contacts on the rover's sides count, and pivots left
+    ``_PIVOT_LIFT_M`` clear do too). If the centre of mass, seen from above (gravity along -z),
+    is inside their convex hull by more than ``_PIVOT_TOL_M``, the rover rests. Otherwise it
+    pivots about the point of that hull nearest the centre of mass (about the support there,
+    or about the hull edge there), the way that lowers the centre of mass, with the pivot
+    lifted ``_PIVOT_LIFT_M`` so that it reads as clear. It turns by the smallest angle at which
+    the gap closes: stepping by ``_PIVOT_STEP_RAD``, then bisecting down to ``_PIVOT_TOL_M`` of
+    motion.
     """
     hull_vertices = sim.model.hull_vertices
     grow = 1.0 + _PROBE_DEPTH_M / float(sim.hull.offsets.min())
