@@ -303,23 +303,25 @@ def _friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
 
     mu_all = np.unique(np.concatenate([s.x for s in series]))
-    fig, ax = _figure()
-    grid = np.linspace(mu_all.min(), mu_all.max(), 200)
-    ax[0, 0].plot(grid, arccot_deg(grid), "b-", lw=2, label="arccot(mu)")
-    for s in series:
-        ax[0, 0].plot(s.x, s.theta_deg, "o--", ms=4, label=s.label)
-    ax[0, 0].set(xlabel="friction coefficient mu", ylabel="take-off angle theta_h (deg)",
-                 title="Take-off angle against friction (cf. paper Fig. 4)")
-    ax[0, 0].legend(fontsize=7)
-    figures += _save(fig, folder, f"{part.name}_theta_vs_mu")
 
-    fig, ax = _figure()
-    for s in series:
-        ax[0, 0].plot(s.x, s.v_h, "o-", ms=4, label=s.label)
-    ax[0, 0].set(xlabel="friction coefficient mu", ylabel="take-off speed v_h (m/s)",
-                 title="Take-off speed against friction (cf. paper Fig. 5)")
-    ax[0, 0].legend(fontsize=7)
-    figures += _save(fig, folder, f"{part.name}_vh_vs_mu")
+    def against_mu(value: str, style: str, ylabel: str, title: str, name: str, reference=None) -> list[str]:
+        fig, ax = _figure()
+        if reference is not None:
+            reference(ax[0, 0])
+        for s in series:
+            ax[0, 0].plot(s.x, getattr(s, value), style, ms=4, label=s.label)
+        ax[0, 0].set(xlabel="friction coefficient mu", ylabel=ylabel, title=title)
+        ax[0, 0].legend(fontsize=7)
+        return _save(fig, folder, f"{part.name}_{name}")
+
+    def angle_law(axis) -> None:
+        grid = np.linspace(mu_all.min(), mu_all.max(), 200)
+        axis.plot(grid, arccot_deg(grid), "b-", lw=2, label="arccot(mu)")
+
+    figures += against_mu("theta_deg", "o--", "take-off angle theta_h (deg)",
+                          "Take-off angle against friction (cf. paper Fig. 4)", "theta_vs_mu", angle_law)
+    figures += against_mu("v_h", "o-", "take-off speed v_h (m/s)",
+                          "Take-off speed against friction (cf. paper Fig. 5)", "vh_vs_mu")
 
     rocks = [s for s in series if s.size_cm is not None]
     sizes = sorted({s.size_cm for s in rocks})

@@ -45,7 +45,7 @@ import numba as nb
 import numpy as np
 
 __all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "overlap_vertices", "overlapping", "pair_elements", "rocks_elements",
-           "rover_planes", "separations", "terrain_gap"]
+           "near_rocks", "rover_planes", "separations", "terrain_gap", "top_over"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
 VERTICAL_TOL = 1e-12
@@ -656,46 +656,28 @@ def overlapping(V, faces, fans, edges, half, cell, nx, reach, order, cell_start,
                 diameters, verts, vert_start, vert_count, axes, axis_start, axis_count, rock_edges, edge_start,
                 edge_count, margin, parallel_tol):
     """The rocks (ids) the rover hull with vertices ``V`` overlaps, as ``RockTerrain.elements``
-    finds them: on the grid cells around the hull's box (``RockTerrain._near``), bounding boxes
-    overlapping, the lower bounds of ``RockTerrain._lower_bounds`` negative, and ``h_k < 0``
-    (``separations``). ``faces``, ``fans``, ``edges``: the hull's topology (``rover_planes``)."""
+    finds them: bounding boxes overlapping (``near_rocks``), the lower bounds of ``h_k`` that
+    ``_min_separation`` uses negative, and ``h_k < 0`` (``separations``). ``faces``, ``fans``, ``edges``: the hull's topology (``rover_planes``)."""
     normals, offsets, corners = rover_planes(V, faces, fans)
     lo = np.empty(3)
     hi = np.empty(3)
     for a in range(3):
         lo[a] = V[:, a].min()
         hi[a] = V[:, a].max()
-    i0 = max(int(np.floor((lo[0] - reach + half) / cell)), 0)
-    i1 = min(int(np.floor((hi[0] + reach + half) / cell)), nx - 1)
-    j0 = max(int(np.floor((lo[1] - reach + half) / cell)), 0)
-    j1 = min(int(np.floor((hi[1] + reach + half) / cell)), nx - 1)
-    found = np.empty(0, np.int64)
-    if i0 > i1 or j0 > j1:
-        return found
+    near = near_rocks(lo, hi, 0.0, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
+    found = np.empty(near.shape[0], np.int64)
     n_found = 0
-    cap = 0
-    for j in range(j0, j1 + 1):
-        cap += cell_start[j * nx + i1 + 1] - cell_start[j * nx + i0]
-    found = np.empty(cap, np.int64)
-    for j in range(j0, j1 + 1):
-        for slot in range(cell_start[j * nx + i0], cell_start[j * nx + i1 + 1]):
-            r = order[slot]
-            box = -np.inf
-            close = True
-            for a in range(3):
-                if not (rock_lo[r, a] - hi[a] < 0.0 and lo[a] - rock_hi[r, a] < 0.0):
-                    close = False
-                    break
-                box = max(box, max(rock_lo[r, a] - hi[a], lo[a] - rock_hi[r, a]))
-            if not close:
-                continue
-            sphere = -np.inf
-            for f in range(normals.shape[0]):
-                sphere = max(sphere, centers[r, 0] * normals[f, 0] + centers[r, 1] * normals[f, 1]
-                             + centers[r, 2] * normals[f, 2] - offsets[f])
-            if max(box, sphere - 0.5 * diameters[r]) < 0.0:
-                found[n_found] = r
-                n_found += 1
+    for r in near:
+        box = -np.inf
+        for a in range(3):
+            box = max(box, max(rock_lo[r, a] - hi[a], lo[a] - rock_hi[r, a]))
+        sphere = -np.inf
+        for f in range(normals.shape[0]):
+            sphere = max(sphere, centers[r, 0] * normals[f, 0] + centers[r, 1] * normals[f, 1]
+                         + centers[r, 2] * normals[f, 2] - offsets[f])
+        if max(box, sphere - 0.5 * diameters[r]) < 0.0:
+            found[n_found] = r
+            n_found += 1
     found = found[:n_found]
     if n_found == 0:
         return found
@@ -705,8 +687,28 @@ def overlapping(V, faces, fans, edges, half, cell, nx, reach, order, cell_start,
 
 
 @_jit
-def _near(lo, hi, margin, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi):
-    """``RockTerrain._near``: rocks whose boxes come closer than ``margin`` to [lo, hi]."""
+def top_over(x0, x1, y0, y1, half, cell, nx, cell_top):
+    """The highest rock top (m, at least 0) over the grid cells (``cell`` wide, ``nx`` a side,
+    the square of half-side ``half`` centred on the origin) that the box [x0, x1] x [y0, y1]
+    touches: an upper bound of the terrain height over it."""
+    last = nx - 1
+    i0 = min(max(int(np.floor((x0 + half) / cell)), 0), last)
+    i1 = min(max(int(np.floor((x1 + half) / cell)), 0), last)
+    j0 = min(max(int(np.floor((y0 + half) / cell)), 0), last)
+    j1 = min(max(int(np.floor((y1 + half) / cell)), 0), last)
+    top = 0.0
+    for j in range(j0, j1 + 1):
+        for i in range(i0, i1 + 1):
+            top = max(top, cell_top[j, i])
+    return top
+
+
+@_jit
+def near_rocks(lo, hi, margin, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi):
+    """Rocks whose bounding boxes come closer than ``margin`` (m, may be negative) to the box
+    [lo, hi] along each axis, looking only at the grid cells around the box (rocks listed
+    cell by cell in ``order``, cell ``c``'s at ``cell_start[c]:cell_start[c + 1]``; ``reach``:
+    the farthest a rock's box reaches from its cell's rocks' centres)."""
     r_all = reach + margin
     i0 = max(int(np.floor((lo[0] - r_all + half) / cell)), 0)
     i1 = min(int(np.floor((hi[0] + r_all + half) / cell)), nx - 1)
@@ -751,26 +753,17 @@ def terrain_gap(V, faces, fans, edges, cap, half, cell, nx, reach, order, cell_s
     for a in range(3):
         lo[a] = V[:, a].min()
         hi[a] = V[:, a].max()
-    if best > 0.0:
-        # In flight: no rock top within `best` below the rover anywhere near it.
-        last = nx - 1
-        i0 = min(max(int(np.floor((lo[0] - best + half) / cell)), 0), last)
-        i1 = min(max(int(np.floor((hi[0] + best + half) / cell)), 0), last)
-        j0 = min(max(int(np.floor((lo[1] - best + half) / cell)), 0), last)
-        j1 = min(max(int(np.floor((hi[1] + best + half) / cell)), 0), last)
-        top = 0.0
-        for j in range(j0, j1 + 1):
-            for i in range(i0, i1 + 1):
-                top = max(top, cell_top[j, i])
-        if lo[2] - top >= best:
-            return best
+    # In flight: no rock top within `best` below the rover anywhere near it.
+    if best > 0.0 and lo[2] - top_over(lo[0] - best, hi[0] + best, lo[1] - best, hi[1] + best,
+                                       half, cell, nx, cell_top) >= best:
+        return best
     normals, offsets, corners = rover_planes(V, faces, fans)
-    near = _near(lo, hi, min(best, 0.0), half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
+    near = near_rocks(lo, hi, min(best, 0.0), half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
     best = _min_separation(near, V, lo, hi, normals, offsets, corners, edges, best, centers, diameters,
                            rock_lo, rock_hi, verts, vert_start, vert_count, axes, axis_start, axis_count,
                            rock_edges, edge_start, edge_count, margin, parallel_tol, batch)
     if best > 0.0:
-        wider = _near(lo, hi, best, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
+        wider = near_rocks(lo, hi, best, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
         keep = np.ones(wider.shape[0], np.bool_)
         for q in range(wider.shape[0]):
             for r in near:

@@ -81,7 +81,7 @@ from scipy.spatial.transform import Rotation
 from .attitude import quat_from_rotvec, rotation_matrix
 from .dynamics import STATE_SIZE
 from .geometry import ContactElements, ConvexPolyhedron, ground_contact_elements
-from .overlap import overlap_vertices, overlapping, rocks_elements, terrain_gap
+from .overlap import near_rocks, overlap_vertices, overlapping, rocks_elements, terrain_gap, top_over
 
 if TYPE_CHECKING:
     import trimesh
@@ -596,10 +596,7 @@ class RockTerrain:
     def _top_over(self, x0: float, x1: float, y0: float, y1: float) -> float:
         """The highest rock top (m, at least 0) over the grid cells the box [x0, x1] x [y0, y1]
         touches: an upper bound of the terrain height over it."""
-        half, cell, last = 0.5 * self.spec.size_m, self._cell, self._cells - 1
-        i0, i1 = (min(max(math.floor((c + half) / cell), 0), last) for c in (x0, x1))
-        j0, j1 = (min(max(math.floor((c + half) / cell), 0), last) for c in (y0, y1))
-        return max(0.0, float(self._cell_top[j0 : j1 + 1, i0 : i1 + 1].max()))
+        return float(top_over(x0, x1, y0, y1, 0.5 * self.spec.size_m, self._cell, self._cells, self._cell_top))
 
     def rock(self, k: int) -> ConvexPolyhedron:
         """Rock ``k`` cut to its part above the ground (terrain frame).
@@ -643,21 +640,12 @@ class RockTerrain:
         return (*self._pack, self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf)
 
     # --- internals ------------------------------------------------------------------------
-    def _near(self, lo: NDArray[np.float64], hi: NDArray[np.float64], margin: float) -> NDArray[np.intp]:
+    def _near(self, lo: NDArray[np.float64], hi: NDArray[np.float64], margin: float) -> NDArray[np.int64]:
         """Rocks whose bounding box comes closer than ``margin`` (m, may be negative) to the
         box [lo, hi] along each axis. Looks only at the grid cells around the box."""
-        half, cell, nx = 0.5 * self.spec.size_m, self._cell, self._cells
-        reach = self._reach + margin
-        i0 = max(math.floor((lo[0] - reach + half) / cell), 0)
-        i1 = min(math.floor((hi[0] + reach + half) / cell), nx - 1)
-        j0 = max(math.floor((lo[1] - reach + half) / cell), 0)
-        j1 = min(math.floor((hi[1] + reach + half) / cell), nx - 1)
-        if i0 > i1 or j0 > j1:
-            return np.zeros(0, dtype=np.intp)
-        start = self._cell_start
-        ids = np.concatenate([self._order[start[j * nx + i0] : start[j * nx + i1 + 1]] for j in range(j0, j1 + 1)])
-        close = np.all((self._lo[ids] - hi < margin) & (lo - self._hi[ids] < margin), axis=1)
-        return ids[close]
+        return near_rocks(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), float(margin),
+                          0.5 * self.spec.size_m, self._cell, self._cells, self._reach, self._order,
+                          self._cell_start, self._lo, self._hi)
 
     def _topology(self, V: NDArray[np.float64]) -> _HullTopology:
         """The hull topology of the rover vertices ``V`` (found once per rover, then recognised)."""
