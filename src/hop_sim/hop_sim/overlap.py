@@ -652,12 +652,28 @@ def rover_planes(V, faces, fans):
 
 
 @_jit
+def _lower_bound(r, lo, hi, normals, offsets, centers, diameters, rock_lo, rock_hi):
+    """A lower bound of ``h_k`` for rock ``r`` and the rover with bounding box [lo, hi] and
+    faces ``normals . x <= offsets``: the separation of the bounding boxes, and along each rover
+    face normal the separation of the rock's circumscribed sphere (which holds the cut rock)."""
+    box = -np.inf
+    for a in range(3):
+        box = max(box, max(rock_lo[r, a] - hi[a], lo[a] - rock_hi[r, a]))
+    sphere = -np.inf
+    for f in range(normals.shape[0]):
+        sphere = max(sphere, centers[r, 0] * normals[f, 0] + centers[r, 1] * normals[f, 1]
+                     + centers[r, 2] * normals[f, 2] - offsets[f])
+    return max(box, sphere - 0.5 * diameters[r])
+
+
+@_jit
 def overlapping(V, faces, fans, edges, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi, centers,
                 diameters, verts, vert_start, vert_count, axes, axis_start, axis_count, rock_edges, edge_start,
                 edge_count, margin, parallel_tol):
     """The rocks (ids) the rover hull with vertices ``V`` overlaps, as ``RockTerrain.elements``
     finds them: bounding boxes overlapping (``near_rocks``), the lower bounds of ``h_k`` that
-    ``_min_separation`` uses negative, and ``h_k < 0`` (``separations``). ``faces``, ``fans``, ``edges``: the hull's topology (``rover_planes``)."""
+    ``_min_separation`` uses negative (``_lower_bound``), and ``h_k < 0`` (``separations``).
+    ``faces``, ``fans``, ``edges``: the hull's topology (``rover_planes``)."""
     normals, offsets, corners = rover_planes(V, faces, fans)
     lo = np.empty(3)
     hi = np.empty(3)
@@ -668,14 +684,7 @@ def overlapping(V, faces, fans, edges, half, cell, nx, reach, order, cell_start,
     found = np.empty(near.shape[0], np.int64)
     n_found = 0
     for r in near:
-        box = -np.inf
-        for a in range(3):
-            box = max(box, max(rock_lo[r, a] - hi[a], lo[a] - rock_hi[r, a]))
-        sphere = -np.inf
-        for f in range(normals.shape[0]):
-            sphere = max(sphere, centers[r, 0] * normals[f, 0] + centers[r, 1] * normals[f, 1]
-                         + centers[r, 2] * normals[f, 2] - offsets[f])
-        if max(box, sphere - 0.5 * diameters[r]) < 0.0:
+        if _lower_bound(r, lo, hi, normals, offsets, centers, diameters, rock_lo, rock_hi) < 0.0:
             found[n_found] = r
             n_found += 1
     found = found[:n_found]
@@ -787,15 +796,7 @@ def _min_separation(ids, V, lo, hi, normals, offsets, corners, edges, best, cent
         return best
     bound = np.empty(k)
     for q in range(k):
-        r = ids[q]
-        box = -np.inf
-        for a in range(3):
-            box = max(box, max(rock_lo[r, a] - hi[a], lo[a] - rock_hi[r, a]))
-        sphere = -np.inf
-        for f in range(normals.shape[0]):
-            sphere = max(sphere, centers[r, 0] * normals[f, 0] + centers[r, 1] * normals[f, 1]
-                         + centers[r, 2] * normals[f, 2] - offsets[f])
-        bound[q] = max(box, sphere - 0.5 * diameters[r])
+        bound[q] = _lower_bound(ids[q], lo, hi, normals, offsets, centers, diameters, rock_lo, rock_hi)
     order = np.argsort(bound)
     ids = ids[order]
     bound = bound[order]
