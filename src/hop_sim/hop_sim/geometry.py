@@ -49,13 +49,13 @@ Properties:
 The ground (``ground_contact_elements``) has a fast path: when no up-facing face of P dips
 below ``z = 0`` (up to ``GROUND_SLIVER_TOL``) the only top face of ``I`` is the cap on ``z = 0``, which covers the whole
 shadow, so the elements are simply P's down-facing faces clipped at ``z <= 0``, with ``u`` the
-depth at their projected centroid; all of them are clipped and integrated in one vectorised
-pass. Otherwise (a nearly flat rover pressed deeper than its tilt lifts
-its side faces, a buried rover) the general construction above runs with ``n = +z``.
+depth at their projected centroid. Otherwise (a nearly flat rover pressed deeper than its
+tilt lifts its side faces, a rover tilted onto an edge, a buried rover) the general
+construction above runs with ``n = +z``.
 
-For a rock (``polyhedron_contact_elements``) the construction runs as one compiled kernel,
-``overlap.pair_elements``, the same arithmetic operation for operation; the array code here
-serves the ground and ``clipped_by_halfspace``.
+Both bodies' constructions run as compiled kernels (``overlap.ground_elements`` for the
+ground, ``overlap.pair_elements`` for a rock); the array code here serves
+``clipped_by_halfspace``, which builds the cut rocks and the contact patches.
 
 Polygons are handled as padded arrays ``(N, M, D)``: a polygon with fewer than ``M`` vertices
 repeats its last vertex. The repeats are zero-length edges, which change no area, centroid or
@@ -74,7 +74,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 # A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the contact
 # normal: its shadow along ``n`` has no area, so it bounds no column.
-from .overlap import VERTICAL_TOL, pair_elements
+from .overlap import VERTICAL_TOL, ground_elements, pair_elements
 
 __all__ = [
     "COPLANAR_TOL",
@@ -98,8 +98,9 @@ COPLANAR_TOL = 1e-9
 #: within this of vertical (``n_z <= GROUND_SLIVER_TOL``): a rover resting flat lifts its side
 #: faces by only its tilt, and the wedge of ground between such a face and ``z = 0`` that the
 #: fast path counts as overlap holds at most ``u * n_z / (2 a)`` of the volume (depth ``u``,
-#: rover size ``a``), below 1e-8 relative for ``u`` up to 1 cm on a 0.2 m rover, where the
-#: general construction would cost four times as much at every resting evaluation.
+#: rover size ``a``), below 1e-8 relative for ``u`` up to 1 cm on a 0.2 m rover; the fast path
+#: keeps the digits of a resting penetration of a nanometre, measured from each face's lowest
+#: vertex, where the general construction cuts the whole rover at every resting evaluation.
 GROUND_SLIVER_TOL = 1e-6
 
 # Slack, relative to the body's size, for checks of user-given faces against their planes.
@@ -156,67 +157,6 @@ def _succ(a: NDArray) -> NDArray:
     (``np.roll`` does the same at several times the cost on these tiny arrays.)
     """
     return np.concatenate([a[:, 1:], a[:, :1]], axis=1)
-
-
-def _clip_padded(poly: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Clip each padded convex polygon of ``poly`` (N, M, D) to ``dist <= 0``.
-
-    ``dist`` (N, M) is an affine function of position sampled at the vertices. Returns
-    (N, M', D) padded polygons; a polygon clipped away becomes all zeros (zero area).
-    """
-    n_poly = poly.shape[0]
-    inside = dist <= 0.0
-    dist_next = _succ(dist)
-    crossing = ((dist < 0.0) & (dist_next > 0.0)) | ((dist > 0.0) & (dist_next < 0.0))
-    emit = inside.astype(np.intp) + crossing
-    slot = np.cumsum(emit, axis=1) - emit
-    total = emit.sum(axis=1)
-    width = max(int(total.max()), 1)
-    out = np.zeros((n_poly, width, poly.shape[2]))
-    row = np.broadcast_to(np.arange(n_poly)[:, None], dist.shape)
-    out[row[inside], slot[inside]] = poly[inside]
-    if crossing.any():
-        rc, jc = np.nonzero(crossing)
-        d0 = dist[rc, jc]
-        t = d0 / (d0 - dist_next[rc, jc])
-        p0 = poly[rc, jc]
-        p1 = poly[rc, (jc + 1) % poly.shape[1]]
-        out[rc, slot[rc, jc] + inside[rc, jc]] = p0 + t[:, None] * (p1 - p0)
-    return _pad_last(out, total, width)
-
-
-def _clip_convex_2d(
-    subject: NDArray[np.float64], clipper: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Pairwise intersection of padded counter-clockwise convex polygons (N, M, 2)."""
-    out = subject
-    width = clipper.shape[1]
-    for k in range(width):
-        a = clipper[:, k]
-        edge = clipper[:, (k + 1) % width] - a
-        rel = out - a[:, None, :]
-        # Inside is left of the edge; a padding repeat is a zero edge and keeps everything.
-        dist = edge[:, None, 1] * rel[..., 0] - edge[:, None, 0] * rel[..., 1]
-        out = _clip_padded(out, dist)
-    return out
-
-
-def _area_centroid_2d(poly: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Signed area (N,) and centroid (N, 2) of padded polygons (N, M, 2).
-
-    Coordinates are taken relative to each polygon's first vertex, so a sliver far from the
-    origin keeps its digits (the shoelace terms are then of the sliver's own size).
-    """
-    origin = poly[:, 0]
-    q = poly - origin[:, None, :]
-    q1 = _succ(q)
-    cr = q[..., 0] * q1[..., 1] - q[..., 1] * q1[..., 0]
-    twice_area = cr.sum(axis=1)
-    moment = ((q + q1) * cr[..., None]).sum(axis=1)
-    safe = np.where(twice_area != 0.0, twice_area, 1.0)
-    centroid = origin + moment / (3.0 * safe)[:, None]
-    # A sliver's centroid is ill-conditioned; it cannot leave the polygon's bounding box.
-    return 0.5 * twice_area, np.clip(centroid, poly.min(axis=1), poly.max(axis=1))
 
 
 def _newell(poly: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -646,118 +586,16 @@ def _elements(centers, normal, area, depth, body_id: int) -> ContactElements:
     )
 
 
-def _column_elements(
-    overlap: ConvexPolyhedron, n: NDArray[np.float64], body_id: int
-) -> ContactElements:
-    """Steps 3-4 of the module docstring: columns along ``n`` between bottom and top faces."""
-    V, idx, cnt = overlap._vertices, overlap._face_index, overlap._face_count
-    basis = _plane_basis(n)
-    flat = V @ basis.T
-    height = V @ n
-    cos = overlap._normals @ n
-    bottom = np.flatnonzero(cos < -VERTICAL_TOL)
-    top = np.flatnonzero(cos > VERTICAL_TOL)
-    if len(bottom) == 0 or len(top) == 0:
-        return ContactElements.empty()
-    # Seen from the +n side a bottom face (outward normal against n) runs clockwise: reverse it.
-    width = idx.shape[1]
-    rev = np.maximum(cnt[bottom, None] - 1 - np.arange(width), 0)
-    bot_poly = flat[_rows(idx[bottom], rev)]
-    top_poly = flat[idx[top]]
-    lo_b, hi_b = bot_poly.min(axis=1), bot_poly.max(axis=1)
-    lo_t, hi_t = top_poly.min(axis=1), top_poly.max(axis=1)
-    touch = np.all((lo_b[:, None] < hi_t[None]) & (lo_t[None] < hi_b[:, None]), axis=2)
-    bi, ti = np.nonzero(touch)
-    if len(bi) == 0:
-        return ContactElements.empty()
-    # A lone bottom (top) face's shadow is the whole shadow of the overlap: the cells are then
-    # the other side's polygons as they are, and clipping would only add rounding.
-    if len(bottom) == 1:
-        cells = top_poly[ti]
-    elif len(top) == 1:
-        cells = bot_poly[bi]
-    else:
-        cells = _clip_convex_2d(bot_poly[bi], top_poly[ti])
-    area, cen = _area_centroid_2d(cells)
-    good = area > 0.0
-    area, cen, fb, ft = area[good], cen[good], bottom[bi[good]], top[ti[good]]
-
-    def face_height(faces):
-        # Height of each face's plane over `cen`, relative to the face's first vertex.
-        ref = idx[faces, 0]
-        slope = overlap._normals[faces] @ basis.T
-        return height[ref] - np.einsum("ki,ki->k", slope, cen - flat[ref]) / cos[faces]
-
-    h_bot, h_top = face_height(fb), face_height(ft)
-    centers = cen @ basis + (0.5 * (h_top + h_bot))[:, None] * n
-    return _elements(centers, n, area, h_top - h_bot, body_id)
-
-
-def _clipped_below_ground(poly: NDArray[np.float64]):
-    """Shadows on ``z = 0`` of padded polygons (N, M, 3) cut to ``z <= 0``.
-
-    Returns the signed area (N,) as the shoelace sees it from above, the centroid (N, 2) and
-    each polygon's lowest vertex (N, 3). Coordinates are taken relative to the lowest vertex:
-    it always belongs to the cut polygon, so a sliver keeps its digits.
-
-    This is Sutherland-Hodgman against one plane with the output polygon integrated as it
-    is produced, instead of stored: each edge contributes its part below ground, and the cap
-    edge on ``z = 0`` runs from where the boundary leaves the half-space to where it re-enters
-    (a convex polygon does each at most once).
-    """
-    z = poly[..., 2]
-    origin = poly[np.arange(len(poly)), np.argmin(z, axis=1)]
-    q = poly - origin[:, None, :]
-    below = z <= 0.0
-    q_next = _succ(q)
-    below_next = _succ(below)
-    cut = below != below_next
-    t = np.divide(z, z - _succ(z), out=np.zeros_like(z), where=cut)
-    hit = (q + t[..., None] * (q_next - q))[..., :2]
-    start = np.where(below[..., None], q[..., :2], hit)
-    end = np.where(below_next[..., None], q_next[..., :2], hit)
-    leave = np.where((below & cut)[..., None], hit, 0.0).sum(axis=1)
-    enter = np.where((below_next & cut)[..., None], hit, 0.0).sum(axis=1)
-    start = np.concatenate([start, leave[:, None]], axis=1)
-    end = np.concatenate([end, enter[:, None]], axis=1)
-    cr = start[..., 0] * end[..., 1] - start[..., 1] * end[..., 0]
-    twice_area = cr.sum(axis=1)
-    moment = ((start + end) * cr[..., None]).sum(axis=1)
-    safe = np.where(twice_area != 0.0, twice_area, 1.0)
-    centroid = origin[:, :2] + moment / (3.0 * safe)[:, None]
-    # A sliver's centroid is ill-conditioned; it cannot leave the face's bounding box.
-    centroid = np.clip(centroid, poly[..., :2].min(axis=1), poly[..., :2].max(axis=1))
-    return 0.5 * twice_area, centroid, origin
-
-
 def ground_contact_elements(rover: ConvexPolyhedron, body_id: int = 0) -> ContactElements:
     """Contact elements of ``rover`` (terrain frame) with the ground half-space ``z <= 0``.
 
-    Normal +z for every element. Uses the fast path of the module docstring when it applies.
+    Normal +z for every element. Compiled (``overlap.ground_elements``), with the fast path of
+    the module docstring when it applies.
     """
-    V = rover._vertices
-    z = V[:, 2]
-    if z.min() >= 0.0:
-        return ContactElements.empty()
-    nz = rover._normals[:, 2]
-    face_low = z[rover._face_index].min(axis=1) < 0.0
-    if np.any(face_low & (nz > GROUND_SLIVER_TOL)) or z.max() <= 0.0:
-        clipped = _clip(rover, _UP, 0.0)
-        return (
-            ContactElements.empty()
-            if clipped is None
-            else _column_elements(clipped[0], _UP, body_id)
-        )
-    down = np.flatnonzero(face_low & (nz < -VERTICAL_TOL))
-    poly = V[rover._face_index[down]]
-    signed, cen, ref = _clipped_below_ground(poly)
-    nrm = rover._normals[down]
-    good = signed < 0.0  # down-facing faces run clockwise seen from above
-    if not good.all():
-        signed, cen, ref, nrm = signed[good], cen[good], ref[good], nrm[good]
-    slope = nrm[:, :2] / nrm[:, 2:]
-    z_bot = ref[:, 2] - (slope * (cen - ref[:, :2])).sum(axis=1)
-    return _elements(np.column_stack([cen, 0.5 * z_bot]), _UP, -signed, -z_bot, body_id)
+    r = rover
+    centers, area, depth = ground_elements(r._vertices, r._face_index, r._face_count, r._normals, r._offsets,
+                                           GROUND_SLIVER_TOL)
+    return _elements(centers, _UP, area, depth, body_id)
 
 
 def polyhedron_contact_elements(

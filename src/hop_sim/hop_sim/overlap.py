@@ -44,7 +44,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "overlap_vertices", "overlapping", "pair_elements", "rocks_elements",
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "ground_elements", "overlap_vertices", "overlapping", "pair_elements", "rocks_elements",
            "near_rocks", "rover_planes", "separations", "terrain_gap", "top_over"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
@@ -418,7 +418,14 @@ def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, 
         dist = np.sqrt(away[0] ** 2 + away[1] ** 2 + away[2] ** 2)
         n = away / dist if dist > 0.0 else np.array([0.0, 0.0, 1.0])
 
-    # Steps 3-4: columns along n.
+    centers, area, depth = _columns(V, idx, start, count, N, nf, n)
+    return centers, area, depth, n
+
+
+@_jit
+def _columns(V, idx, start, count, N, nf, n):
+    """Steps 3-4: the elements ``(centers (k, 3), area (k,), depth (k,))`` of the overlap (its
+    first ``nf`` faces) as columns along the unit normal ``n``."""
     e1, e2 = _plane_basis(n)
     nv = V.shape[0]
     flat = np.empty((nv, 2))
@@ -439,7 +446,7 @@ def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, 
             n_top += 1
         width = max(width, count[f])
     if n_bot == 0 or n_top == 0:
-        return empty
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
     bottom = np.empty(n_bot, np.int64)
     top = np.empty(n_top, np.int64)
     ib = 0
@@ -501,7 +508,103 @@ def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, 
             area[k] = a
             depth[k] = h_face[1] - h_face[0]
             k += 1
-    return centers[:k], area[:k], depth[:k], n
+    return centers[:k], area[:k], depth[:k]
+
+
+@_jit
+def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
+    """Contact elements of the rover ``r*`` with the ground half-space ``z <= 0``:
+    ``(centers (k, 3), area (k,), depth (k,))``, normal +z (``geometry.ground_contact_elements``).
+
+    The fast path when no up-facing face (``n_z > sliver_tol``) dips below the ground and
+    some vertex is above it: each down-facing face cut to ``z <= 0`` is one element, its area
+    and centroid from the cut polygon's shoelace, taken relative to the face's lowest vertex,
+    its depth that of the face over the centroid. Otherwise the rover is cut by ``z = 0`` (the
+    cap on the ground) and split into columns along +z.
+    """
+    nv = rV.shape[0]
+    z_lo, z_hi = np.inf, -np.inf
+    for i in range(nv):
+        z_lo = min(z_lo, rV[i, 2])
+        z_hi = max(z_hi, rV[i, 2])
+    if z_lo >= 0.0:
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+    nf = rC.shape[0]
+    low = np.zeros(nf, np.bool_)
+    general = z_hi <= 0.0
+    for f in range(nf):
+        for j in range(rC[f]):
+            if rV[rF[f, j], 2] < 0.0:
+                low[f] = True
+                break
+        if low[f] and rN[f, 2] > sliver_tol:
+            general = True
+    idx, start, count = _flatten(rF, rC)
+    if general:
+        up = np.array([0.0, 0.0, 1.0])
+        V, idx, start, count, N, O, onb, n_out = rV, idx, start, count, rN, rO, np.zeros(nf, np.bool_), nf
+        if z_hi > 0.0:
+            V, idx, start, count, N, O, onb, n_out = _cut(rV, idx, start, count, rN, rO, onb, up, 0.0, True)
+            if n_out == 0:
+                return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+        return _columns(V, idx, start, count, N, n_out, up)
+    centers = np.empty((nf, 3))
+    area = np.empty(nf)
+    depth = np.empty(nf)
+    k = 0
+    for f in range(nf):
+        if not (low[f] and rN[f, 2] < -VERTICAL_TOL):
+            continue
+        c = rC[f]
+        o = rF[f, 0]
+        for j in range(1, c):
+            if rV[rF[f, j], 2] < rV[o, 2]:
+                o = rF[f, j]
+        ox, oy, oz = rV[o, 0], rV[o, 1], rV[o, 2]
+        twice = 0.0
+        mx = 0.0
+        my = 0.0
+        lx, ly, hx, hy = np.inf, np.inf, -np.inf, -np.inf
+        leave_x = leave_y = enter_x = enter_y = 0.0
+        for j in range(c):
+            a = rF[f, j]
+            b = rF[f, (j + 1) % c]
+            lx, hx = min(lx, rV[a, 0]), max(hx, rV[a, 0])
+            ly, hy = min(ly, rV[a, 1]), max(hy, rV[a, 1])
+            za, zb = rV[a, 2], rV[b, 2]
+            ax, ay = rV[a, 0] - ox, rV[a, 1] - oy
+            bx, by = rV[b, 0] - ox, rV[b, 1] - oy
+            below_a, below_b = za <= 0.0, zb <= 0.0
+            if below_a != below_b:
+                t = za / (za - zb)
+                hit_x, hit_y = ax + t * (bx - ax), ay + t * (by - ay)
+            else:
+                hit_x, hit_y = ax, ay
+            sx, sy = (ax, ay) if below_a else (hit_x, hit_y)
+            ex, ey = (bx, by) if below_b else (hit_x, hit_y)
+            if below_a and not below_b:
+                leave_x, leave_y = hit_x, hit_y
+            elif below_b and not below_a:
+                enter_x, enter_y = hit_x, hit_y
+            cr = sx * ey - sy * ex
+            twice += cr
+            mx += (sx + ex) * cr
+            my += (sy + ey) * cr
+        # The cap edge on z = 0, from where the boundary leaves the half-space to where it re-enters.
+        cr = leave_x * enter_y - leave_y * enter_x
+        twice += cr
+        mx += (leave_x + enter_x) * cr
+        my += (leave_y + enter_y) * cr
+        if not 0.5 * twice < 0.0:  # down-facing faces run clockwise seen from above
+            continue
+        cx = min(max(ox + mx / (3.0 * twice), lx), hx)
+        cy = min(max(oy + my / (3.0 * twice), ly), hy)
+        z_bot = oz - (rN[f, 0] / rN[f, 2] * (cx - ox) + rN[f, 1] / rN[f, 2] * (cy - oy))
+        centers[k, 0], centers[k, 1], centers[k, 2] = cx, cy, 0.5 * z_bot
+        area[k] = -0.5 * twice
+        depth[k] = -z_bot
+        k += 1
+    return centers[:k], area[:k], depth[:k]
 
 
 @_jit
