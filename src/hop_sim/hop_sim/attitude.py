@@ -31,6 +31,7 @@ distorts the geometry.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -58,20 +59,7 @@ def rotation_matrix(q: ArrayLike) -> NDArray[np.float64]:
     """
     q = np.asarray(q, dtype=float)
     if q.ndim == 1:
-        # Single quaternion: plain float arithmetic is several times faster than numpy
-        # element-wise ops on 0-d arrays, and this is the dynamics' hot path.
-        x, y, z, w = q.tolist()
-        s = 2.0 / (x * x + y * y + z * z + w * w)
-        xx, yy, zz = s * x * x, s * y * y, s * z * z
-        xy, xz, yz = s * x * y, s * x * z, s * y * z
-        wx, wy, wz = s * w * x, s * w * y, s * w * z
-        return np.array(
-            [
-                [1.0 - yy - zz, xy - wz, xz + wy],
-                [xy + wz, 1.0 - xx - zz, yz - wx],
-                [xz - wy, yz + wx, 1.0 - xx - yy],
-            ]
-        )
+        return _rotation(np.ascontiguousarray(q))
     x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     s = 2.0 / (x * x + y * y + z * z + w * w)
     out = np.empty(q.shape[:-1] + (3, 3))
@@ -94,16 +82,35 @@ def quat_derivative(q: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
     in, in body components (rad/s). Numerically identical to the paper's
     ``0.5 * W(omega) q``.
     """
-    x, y, z, w = np.asarray(q, dtype=float).tolist()
-    p, r, s = np.asarray(omega_body, dtype=float).tolist()
-    return np.array(
-        [
-            0.5 * (w * p + y * s - z * r),
-            0.5 * (w * r + z * p - x * s),
-            0.5 * (w * s + x * r - y * p),
-            -0.5 * (x * p + y * r + z * s),
-        ]
-    )
+    return _quat_rate(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(omega_body, dtype=float))
+
+
+@nb.njit(cache=True, nogil=True)
+def _rotation(q):
+    """``rotation_matrix`` of one quaternion (4,) (compiled: the dynamics' hot path)."""
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    s = 2.0 / (x * x + y * y + z * z + w * w)
+    xx, yy, zz = s * x * x, s * y * y, s * z * z
+    xy, xz, yz = s * x * y, s * x * z, s * y * z
+    wx, wy, wz = s * w * x, s * w * y, s * w * z
+    out = np.empty((3, 3))
+    out[0, 0], out[0, 1], out[0, 2] = 1.0 - yy - zz, xy - wz, xz + wy
+    out[1, 0], out[1, 1], out[1, 2] = xy + wz, 1.0 - xx - zz, yz - wx
+    out[2, 0], out[2, 1], out[2, 2] = xz - wy, yz + wx, 1.0 - xx - yy
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _quat_rate(q, omega):
+    """``quat_derivative`` (compiled)."""
+    x, y, z, w = q[0], q[1], q[2], q[3]
+    p, r, s = omega[0], omega[1], omega[2]
+    out = np.empty(4)
+    out[0] = 0.5 * (w * p + y * s - z * r)
+    out[1] = 0.5 * (w * r + z * p - x * s)
+    out[2] = 0.5 * (w * s + x * r - y * p)
+    out[3] = -0.5 * (x * p + y * r + z * s)
+    return out
 
 
 def quat_from_rotvec(rotvec: ArrayLike) -> NDArray[np.float64]:

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .geometry import ContactElements
+from .overlap import ground_elements, rocks_elements
 
 __all__ = ["ContactParams", "ContactWrench", "contact_wrench"]
 
@@ -124,11 +125,20 @@ def contact_wrench(
 @nb.njit(cache=True, nogil=True)
 def _wrench(centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps):
     """Eqs. 8-14, element by element (compiled: the integrator calls it at every step)."""
+    force = np.zeros(3)
+    moment = np.zeros(3)
+    f_n, f_t = _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d,
+                           mu, v_eps)
+    return force, moment, f_n, f_t
+
+
+@nb.njit(cache=True, nogil=True)
+def _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps):
+    """Adds the elements' force and moment about ``r_com`` to ``force`` and ``moment`` (3,),
+    one element after the other; returns their normal forces (k,) and friction forces (k, 3)."""
     k = area.shape[0]
     f_n = np.empty(k)
     f_t = np.empty((k, 3))
-    force = np.zeros(3)
-    moment = np.zeros(3)
     for e in range(k):
         lx = centers[e, 0] - r_com[0]
         ly = centers[e, 1] - r_com[1]
@@ -159,4 +169,24 @@ def _wrench(centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, m
         moment[0] += ly * fz - lz * fy
         moment[1] += lz * fx - lx * fz
         moment[2] += lx * fy - ly * fx
-    return force, moment, f_n, f_t
+    return f_n, f_t
+
+
+@nb.njit(cache=True, nogil=True)
+def terrain_wrench(rV, rF, rC, rN, rO, sliver_tol, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv,
+                   rock_f0, rock_nf, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps):
+    """Contact force and moment about ``r_com`` (3,) (3,) of the rover ``r*`` (terrain frame)
+    on the ground and on the rocks ``ids`` (packed as ``overlap.rocks_elements`` reads them):
+    the elements and eqs. 8-14 in one compiled call, summed in the order of ``contact_wrench``
+    over the ground's elements followed by the rocks'."""
+    force = np.zeros(3)
+    moment = np.zeros(3)
+    centers, area, depth = ground_elements(rV, rF, rC, rN, rO, sliver_tol)
+    normals = np.zeros((area.shape[0], 3))
+    normals[:, 2] = 1.0
+    _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps)
+    if ids.shape[0] > 0:
+        centers, normals, area, depth, _ = rocks_elements(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount,
+                                                          pN, pO, rock_v0, rock_nv, rock_f0, rock_nf)
+        _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps)
+    return force, moment

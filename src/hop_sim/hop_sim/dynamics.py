@@ -23,10 +23,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .attitude import quat_derivative, rotation_matrix
+from .attitude import _quat_rate, _rotation, rotation_matrix
 from .flywheel import BrakeCommand, BrakePhase
 from .gravity import GravityModel
 from .rover import RoverModel
@@ -43,6 +44,7 @@ __all__ = [
 ]
 
 STATE_SIZE = 13
+_ZERO = np.zeros(3)
 
 BrakeLaw = BrakeCommand | BrakePhase
 """The whole brake law, or one smooth piece of it (``BrakeCommand.phase``) for integrating
@@ -83,34 +85,61 @@ def rhs(t: float, y: NDArray[np.float64], model: RoverModel, gravity: GravityMod
     The wheel acceleration jumps at ``brake.breakpoints``: integrate up to each of them
     rather than across, passing ``brake.phase(start of the interval)`` as ``brake``.
     """
-    r = y[0:3]
-    v = y[3:6]
-    q = y[6:10]
-    omega = y[10:13]
-    rot = rotation_matrix(q)
-    spin = gravity.spin_rad_s
-
-    accel = gravity.acceleration(r)
-    torque_body = -_cross(omega, model.inertia @ omega)
-    if spin.any():
-        accel = accel - 2.0 * _cross(spin, v) - _cross(spin, _cross(spin, r - gravity.center_m))
-        omega_rel = omega - spin @ rot
+    y = np.ascontiguousarray(y, dtype=float)
+    if wrench_fn is None:
+        force = moment = _ZERO
     else:
-        omega_rel = omega
-    if wrench_fn is not None:
-        force, moment = wrench_fn(t, y)
-        accel = accel + np.asarray(force) / model.mass_kg
-        torque_body = torque_body + np.asarray(moment) @ rot
-    if brake is not None:
-        h_f, h_f_dot = wheel_momentum(t, model, brake)
-        torque_body = torque_body - _cross(omega, h_f) - h_f_dot
+        force, moment = (np.ascontiguousarray(x, dtype=float) for x in wrench_fn(t, y))
+    h_f, h_f_dot = wheel_momentum(t, model, brake)
+    return derivative(y, model.mass_kg, model.inertia, model.inertia_inv, gravity.acceleration(y[0:3]),
+                      gravity.spin_rad_s, gravity.center_m, force, moment, h_f, h_f_dot)
 
-    dy = np.empty(STATE_SIZE)
+
+@nb.njit(cache=True, nogil=True)
+def derivative(y, mass, inertia, inertia_inv, accel_g, spin, center, force, moment, h_f, h_f_dot):
+    """Eqs. 1, 4 and 5 (compiled; ``rhs`` and the integrator's hot path call it): ``dy/dt``
+    (13,) from the state, the rover's mass (kg), inertia and its inverse (body, kg m^2),
+    gravity at ``y[0:3]`` and the frame's spin about ``center``, the contact force and moment
+    about the centre of mass (frame components), and the wheels' momentum ``I_f omega_f``
+    and its rate (body components)."""
+    rot = _rotation(y[6:10])
+    v = y[3:6]
+    omega = y[10:13]
+    dy = np.empty(13)
     dy[0:3] = v
+    accel = accel_g + force / mass
+    omega_rel = omega.copy()
+    if spin[0] != 0.0 or spin[1] != 0.0 or spin[2] != 0.0:
+        lever = y[0:3] - center
+        accel = accel - 2.0 * _cross3(spin, v) - _cross3(spin, _cross3(spin, lever))
+        for i in range(3):
+            omega_rel[i] -= spin[0] * rot[0, i] + spin[1] * rot[1, i] + spin[2] * rot[2, i]
     dy[3:6] = accel
-    dy[6:10] = quat_derivative(q, omega_rel)
-    dy[10:13] = model.inertia_inv @ torque_body
+    dy[6:10] = _quat_rate(y[6:10], omega_rel)
+    h_total = _matvec(inertia, omega) + h_f
+    torque = -_cross3(omega, h_total) - h_f_dot
+    for i in range(3):
+        torque[i] += moment[0] * rot[0, i] + moment[1] * rot[1, i] + moment[2] * rot[2, i]
+    dy[10:13] = _matvec(inertia_inv, torque)
     return dy
+
+
+@nb.njit(cache=True, nogil=True)
+def _matvec(m, x):
+    out = np.zeros(3)
+    for i in range(3):
+        for j in range(3):
+            out[i] += m[i, j] * x[j]
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _cross3(a, b):
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
 
 
 def angular_momentum_world(y: NDArray[np.float64], model: RoverModel, t: float = 0.0,

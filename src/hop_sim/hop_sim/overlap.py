@@ -44,7 +44,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "ground_elements", "overlap_vertices", "overlapping", "pair_elements", "rocks_elements",
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "gram_matches", "ground_elements", "overlap_vertices", "overlapping", "pair_elements", "rocks_elements",
            "near_rocks", "rover_planes", "separations", "terrain_gap", "top_over"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
@@ -605,6 +605,27 @@ def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
         depth[k] = -z_bot
         k += 1
     return centers[:k], area[:k], depth[:k]
+
+
+@_jit
+def gram_matches(V, gram, rtol):
+    """Whether the Gram matrix of the centred vertices ``V`` (n, 3) equals ``gram`` (n, n) to
+    ``rtol`` times its largest diagonal entry: the same hull, rigidly moved, row for row."""
+    n = V.shape[0]
+    mean = np.zeros(3)
+    for i in range(n):
+        mean += V[i]
+    mean /= n
+    c = V - mean
+    tol = 0.0
+    for i in range(n):
+        tol = max(tol, c[i, 0] * c[i, 0] + c[i, 1] * c[i, 1] + c[i, 2] * c[i, 2])
+    tol *= rtol
+    for i in range(n):
+        for j in range(n):
+            if abs(c[i, 0] * c[j, 0] + c[i, 1] * c[j, 1] + c[i, 2] * c[j, 2] - gram[i, j]) > tol:
+                return False
+    return True
 
 
 @_jit

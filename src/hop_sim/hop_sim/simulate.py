@@ -47,9 +47,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from .attitude import rotation_matrix
+from .attitude import _rotation, rotation_matrix
 from .contact import ContactParams, contact_wrench
-from .dynamics import STATE_SIZE, BrakeLaw, rhs
+from .dynamics import STATE_SIZE, BrakeLaw, derivative, wheel_momentum
 from .flight import FlightStartsInContact, FreeFlight, apex_time, clearance_time, first_contact, sample_times
 from .flywheel import BrakeCommand
 from .geometry import ContactElements, ConvexPolyhedron
@@ -61,6 +61,8 @@ _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
 
 class TerrainModel(Protocol):
     def elements(self, hull: ConvexPolyhedron) -> ContactElements: ...
+    def wrench(self, hull: ConvexPolyhedron, v_com: NDArray[np.float64], omega_world: NDArray[np.float64],
+               r_com: NDArray[np.float64], params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
     def gap(self, vertices: NDArray[np.float64]) -> float: ...
     def top_height_near(self, x_m: float, y_m: float, radius_m: float) -> float: ...
 
@@ -213,27 +215,33 @@ class HopSimulation:
         force, moment, fn, ft = contact_wrench(elements, y[3:6], omega_world, y[0:3], self.contact)
         return elements, force, moment, fn, ft
 
-    def _wrench(self, t: float, y: NDArray[np.float64]):
-        _, force, moment, _, _ = self.contact_state(y)
-        return force, moment
-
     def gap(self, y: NDArray[np.float64]) -> float:
         rot = rotation_matrix(y[6:10])
         return self.terrain.gap(self.model.hull_vertices @ rot.T + y[0:3])
 
-    def _fun(self, brake: BrakeLaw | None):
-        model, gravity, wrench = self.model, self.gravity, self._wrench
-
+    def _fun(self, brake: BrakeLaw | None, t_ref: float = 0.0):
+        """The integrator's right-hand side ``fun(t, y)``: ``dynamics.rhs`` with the contact
+        wrench of ``terrain.wrench``, for wheels in one smooth piece of the brake law (a
+        ``BrakePhase`` or ``None``), whose momentum is linear in time: taken at ``t_ref`` with
+        its rate."""
+        model, gravity, terrain, contact, hull = self.model, self.gravity, self.terrain, self.contact, self.hull
+        mass, inertia, inertia_inv = model.mass_kg, model.inertia, model.inertia_inv
+        spin, center = gravity.spin_rad_s, gravity.center_m
+        h_ref, h_rate = wheel_momentum(t_ref, model, brake)
         budget = self.integrator.max_rhs_evaluations
 
         def fun(t, y):
             self.rhs_evaluations += 1
-            dy = rhs(t, y, model, gravity, brake, wrench)
-            if not np.isfinite(dy).all():
-                raise SimulationError(f"non-finite state derivative at t = {t:.6g} s (diverged)")
             if self.rhs_evaluations > budget:
                 raise SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
                                       f"right-hand-side evaluations by t = {t:.6g} s (stalled)")
+            rot = _rotation(y[6:10])
+            r = y[0:3]
+            force, moment = terrain.wrench(hull.moved(rot, r), y[3:6], rot @ y[10:13], r, contact)
+            dy = derivative(y, mass, inertia, inertia_inv, gravity.acceleration(r), spin, center, force, moment,
+                            h_ref + (t - t_ref) * h_rate, h_rate)
+            if not np.isfinite(dy).all():
+                raise SimulationError(f"non-finite state derivative at t = {t:.6g} s (diverged)")
             return dy
         return fun
 
@@ -247,7 +255,7 @@ class HopSimulation:
         y = np.asarray(y0, dtype=float)
         ts, ys = [np.array([t0])], [y[:, None]]
         for a, b in zip(cuts[:-1], cuts[1:]):
-            fun = self._fun(brake.phase(a) if brake is not None else None)
+            fun = self._fun(brake.phase(a) if brake is not None else None, a)
             sol = solve_ivp(fun, (a, b), y, method=self.integrator.method, rtol=self.integrator.rtol,
                             atol=atol, max_step=self.integrator.max_step_s)
             if sol.status == -1:
@@ -314,7 +322,7 @@ class HopSimulation:
             try:
                 segment = None if flight is None else self._fly(flight, segment_end, watching_apex)
                 if segment is None:
-                    sol = solve_ivp(self._fun(piece), (t, segment_end), y, method=settings.method,
+                    sol = solve_ivp(self._fun(piece, t), (t, segment_end), y, method=settings.method,
                                     rtol=settings.rtol, atol=atol, events=events, max_step=settings.max_step_s)
                     if sol.status == -1 or not np.all(np.isfinite(sol.y)):
                         result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"

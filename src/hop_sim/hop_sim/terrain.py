@@ -80,13 +80,26 @@ from scipy.spatial.transform import Rotation
 
 from .attitude import quat_from_rotvec, rotation_matrix
 from .dynamics import STATE_SIZE
-from .geometry import ContactElements, ConvexPolyhedron, ground_contact_elements
-from .overlap import near_rocks, overlap_vertices, overlapping, rocks_elements, terrain_gap, top_over
+from .contact import ContactParams, terrain_wrench
+from .geometry import GROUND_SLIVER_TOL, ContactElements, ConvexPolyhedron, ground_contact_elements
+from .overlap import (gram_matches, near_rocks, overlap_vertices, overlapping, rocks_elements, terrain_gap,
+                      top_over)
 
 if TYPE_CHECKING:
     import trimesh
 
 GROUND_ID = -1
+
+# The rock arguments of `contact.terrain_wrench` when the rover touches no rock.
+_NO_ROCKS = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), *(np.zeros(0, dtype=np.int64) for _ in range(3)),
+             np.zeros((0, 3)), np.zeros(0), *(np.zeros(0, dtype=np.int64) for _ in range(4)))
+
+
+def _terrain_wrench(hull: ConvexPolyhedron, rocks: tuple, v_com, omega_world, r_com, params: ContactParams):
+    h = hull
+    return terrain_wrench(h._vertices, h._face_index, h._face_count, h._normals, h._offsets, GROUND_SLIVER_TOL,
+                          *rocks, v_com, omega_world, r_com, params.c_l, params.damping_n_s_m3,
+                          params.damping_depth_m, params.friction_mu, params.v_eps_m_s)
 
 
 @dataclass(frozen=True)
@@ -98,6 +111,11 @@ class FlatTerrain:
 
     def elements(self, hull: ConvexPolyhedron) -> ContactElements:
         return ground_contact_elements(hull, GROUND_ID)
+
+    def wrench(self, hull: ConvexPolyhedron, v_com: NDArray[np.float64], omega_world: NDArray[np.float64],
+               r_com: NDArray[np.float64], params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``contact_wrench`` of ``elements(hull)``, as ``(force, moment)``, in one compiled call."""
+        return _terrain_wrench(hull, _NO_ROCKS, v_com, omega_world, r_com, params)
 
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the part of ``hull`` below the ground: for a shallow overlap,
@@ -530,6 +548,14 @@ class RockTerrain:
                                                 ids, *self._packed(ids)))
         return ContactElements.concatenate([p for p in (ground, rocks) if len(p)])
 
+    def wrench(self, hull: ConvexPolyhedron, v_com: NDArray[np.float64], omega_world: NDArray[np.float64],
+               r_com: NDArray[np.float64], params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``contact_wrench`` of ``elements(hull)``, as ``(force, moment)``: the integrator's
+        question, the elements and eqs. 8-14 in one compiled call (``contact.terrain_wrench``)."""
+        ids = self._overlapping(hull)
+        return _terrain_wrench(hull, (ids, *self._packed(ids)) if len(ids) else _NO_ROCKS, v_com, omega_world,
+                               r_com, params)
+
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the overlaps of ``hull`` with the ground and the rocks: for a
         shallow overlap, the corners of the contact patches."""
@@ -649,11 +675,8 @@ class RockTerrain:
 
     def _topology(self, V: NDArray[np.float64]) -> _HullTopology:
         """The hull topology of the rover vertices ``V`` (found once per rover, then recognised)."""
-        centred = V - V.mean(axis=0)
-        gram = centred @ centred.T
-        tol = 1e-9 * gram.diagonal().max()
         for topo in self._topologies:
-            if topo.gram.shape == gram.shape and np.abs(topo.gram - gram).max() <= tol:
+            if topo.gram.shape[0] == len(V) and gram_matches(V, topo.gram, 1e-9):
                 return topo
         topo = _HullTopology.of(V)
         self._topologies = [topo, *self._topologies[: self._TOPOLOGY_CACHE - 1]]
