@@ -70,9 +70,10 @@ fi
 
 # The Numba kernels compile on first use; doing it here keeps that out of the first run.
 kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/overlap.py" "$root/src/hop_sim/hop_sim/contact.py" \
+  "$root/src/hop_sim/hop_sim/attitude.py" "$root/src/hop_sim/hop_sim/dynamics.py" \
   "$root/tools/warm_kernels.py" "$venv/.hop-requirements")"
 if [ "$(cat "$venv/.hop-kernels" 2>/dev/null)" != "$kernel_hash" ]; then
-  echo "setup: compiling the contact kernels (Numba, once)"
+  echo "setup: compiling the contact and dynamics kernels (Numba, once)"
   PYTHONPATH="$root/src/hop_sim${PYTHONPATH:+:$PYTHONPATH}" "$venv/bin/python" "$root/tools/warm_kernels.py" >>"$log" 2>&1 \
     || fail "could not compile the contact kernels: $(tail -n 1 "$log" | cut -c1-200) (full log: $log)"
   echo "$kernel_hash" > "$venv/.hop-kernels"

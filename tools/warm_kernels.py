@@ -1,8 +1,10 @@
-"""Compile and cache the Numba kernels of hop_sim (contact geometry, gap, contact wrench).
+"""Compile and cache the Numba kernels of hop_sim (contact geometry, gap, contact wrench,
+equations of motion).
 
 Run by tools/setup.sh when the kernel sources change, so that the first take-off on rocks, in
 the tests or a demo, loads machine code instead of compiling it (about 20 s once). It goes
-through the paths a take-off uses: settling on a rock field, a contact evaluation, the gap.
+through the paths a take-off uses: settling on a rock field, a contact evaluation, the gap, and
+a take-off on flat ground and on rocks.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ def main() -> int:
     rest = settled_state(sc, 0.0, 0.0, 0.0)
     sim.contact_state(rest)
     sim.gap(rest)
+    sim.run(rest, sc.brake, follow="takeoff")
+    flat = scenario.build(config.load())
+    flat.simulation.run(flat.start_state(), flat.brake, follow="takeoff")
     cube = ConvexPolyhedron.cube(0.1)
     polyhedron_contact_elements(cube, cube.transformed(np.eye(3), np.array([0.05, 0.0, 0.0])))
     print(f"hop_sim kernels compiled and cached in {time.perf_counter() - start:.1f} s")

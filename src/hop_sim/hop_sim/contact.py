@@ -31,7 +31,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .geometry import ContactElements
-from .overlap import ground_elements, rocks_elements
+from .attitude import _rotation
+from .overlap import candidates, ground_elements, place, rocks_elements
 
 __all__ = ["ContactParams", "ContactWrench", "contact_wrench"]
 
@@ -173,20 +174,48 @@ def _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_co
 
 
 @nb.njit(cache=True, nogil=True)
-def terrain_wrench(rV, rF, rC, rN, rO, sliver_tol, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv,
-                   rock_f0, rock_nf, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps):
-    """Contact force and moment about ``r_com`` (3,) (3,) of the rover ``r*`` (terrain frame)
-    on the ground and on the rocks ``ids`` (packed as ``overlap.rocks_elements`` reads them):
-    the elements and eqs. 8-14 in one compiled call, summed in the order of ``contact_wrench``
-    over the ground's elements followed by the rocks'."""
+def terrain_wrench(y, bV, bF, bC, bN, bO, sliver_tol, rocks, half, cell, nx, reach, order, cell_start, rock_lo,
+                   rock_hi, centers, diameters, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv, rock_f0,
+                   rock_nf, c_l, d_l, u_d, mu, v_eps):
+    """The contact force and moment about the centre of mass (3,) (3,) on the rover in state
+    ``y`` (13,), hull ``b*`` in body components, from the ground and, with ``rocks``, from the
+    rock field (its grid and per-rock arrays, and the built rocks packed as
+    ``overlap.rocks_elements`` reads them): the hull placed, the rocks it may overlap
+    (``overlap.candidates``), their elements and the ground's, and eqs. 8-14, in one compiled
+    call; summed as ``contact_wrench`` sums the ground's elements followed by the rocks'.
+
+    Returns ``(force, moment, missing)``: ``missing`` lists the candidate rocks not built yet
+    (``rock_nv`` 0); if there are any, the wrench is not computed (zeros)."""
+    rot = _rotation(y[6:10])
+    r_com = y[0:3]
+    V, N, O = place(bV, bN, bO, rot, r_com)
     force = np.zeros(3)
     moment = np.zeros(3)
-    centers, area, depth = ground_elements(rV, rF, rC, rN, rO, sliver_tol)
+    ids = np.zeros(0, np.int64)
+    if rocks:
+        ids = candidates(V, N, O, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi, centers, diameters)
+        n_missing = 0
+        for k in ids:
+            if rock_nv[k] == 0:
+                n_missing += 1
+        if n_missing > 0:
+            missing = np.empty(n_missing, np.int64)
+            n_missing = 0
+            for k in ids:
+                if rock_nv[k] == 0:
+                    missing[n_missing] = k
+                    n_missing += 1
+            return force, moment, missing
+    omega = np.empty(3)
+    for a in range(3):
+        omega[a] = rot[a, 0] * y[10] + rot[a, 1] * y[11] + rot[a, 2] * y[12]
+    v_com = y[3:6]
+    centers_g, area, depth = ground_elements(V, bF, bC, N, O, sliver_tol)
     normals = np.zeros((area.shape[0], 3))
     normals[:, 2] = 1.0
-    _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps)
+    _accumulate(force, moment, centers_g, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps)
     if ids.shape[0] > 0:
-        centers, normals, area, depth, _ = rocks_elements(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount,
-                                                          pN, pO, rock_v0, rock_nv, rock_f0, rock_nf)
-        _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps)
-    return force, moment
+        c, n, area, depth, _ = rocks_elements(V, bF, bC, N, O, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0,
+                                              rock_nv, rock_f0, rock_nf)
+        _accumulate(force, moment, c, n, area, depth, v_com, omega, r_com, c_l, d_l, u_d, mu, v_eps)
+    return force, moment, ids[:0]

@@ -74,7 +74,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 # A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the contact
 # normal: its shadow along ``n`` has no area, so it bounds no column.
-from .overlap import VERTICAL_TOL, ground_elements, pair_elements
+from .overlap import VERTICAL_TOL, ground_elements, pair_elements, place
 
 __all__ = [
     "COPLANAR_TOL",
@@ -433,14 +433,9 @@ class ConvexPolyhedron:
         """``transformed`` without its checks, for a rotation matrix ``R`` (3, 3) and a finite
         ``t`` (3,) that the caller vouches for (the integrator's hot path, where ``R`` comes from
         a unit quaternion)."""
-        normals = self._normals @ R.T
-        return ConvexPolyhedron._trusted(
-            self._vertices @ R.T + t,
-            self._face_index,
-            self._face_count,
-            normals,
-            self._offsets + normals @ t,
-        )
+        V, N, O = place(self._vertices, self._normals, self._offsets, np.ascontiguousarray(R, dtype=float),
+                        np.ascontiguousarray(t, dtype=float))
+        return ConvexPolyhedron._trusted(V, self._face_index, self._face_count, N, O)
 
     def clipped_by_halfspace(self, n: ArrayLike, d: float) -> ConvexPolyhedron | None:
         """The part with ``n . x <= d``; ``None`` if that part has no volume.

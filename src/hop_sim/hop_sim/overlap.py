@@ -8,7 +8,8 @@ operation for operation, so the results agree to rounding.
 
 - ``pair_elements`` / ``rocks_elements``: the contact elements of the rover with one rock, or
   with each of a list of rocks packed into shared arrays, concatenated;
-- ``overlapping``: the rocks the rover overlaps (grid cells, bounds, ``separations``);
+- ``candidates``: the rocks the rover may overlap (grid cells, bounds), every rock it overlaps
+  among them;
 - ``terrain_gap``: the terrain's gap (``RockTerrain.gap``);
 - ``separations``: the separating-axis values ``h_k`` of the terrain module's docstring;
 - ``overlap_vertices``: the corners of an overlap (the contact patch, for settling).
@@ -16,7 +17,8 @@ operation for operation, so the results agree to rounding.
 Steps of a rock pair:
 
 1. Overlap: the body with more faces is cut by each face plane of the other that some of its
-   vertices lie beyond (``_cut``). A cut keeps the vertices with ``s = n . x - d <= 0``, adds
+   vertices lie beyond (``_cut``), first by the plane the most of them lie beyond, then the
+   same again for what is left. A cut keeps the vertices with ``s = n . x - d <= 0``, adds
    one vertex per edge crossing the plane (strict sign change), interpolated from the edge's
    lower-index end so that the two faces sharing it share the vertex, and closes the hole
    with a cap face on the plane, its vertices ordered by angle about their mean. Faces left
@@ -44,8 +46,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "gram_matches", "ground_elements", "overlap_vertices", "overlapping", "pair_elements", "rocks_elements",
-           "near_rocks", "rover_planes", "separations", "terrain_gap", "top_over"]
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "gram_matches", "ground_elements", "overlap_vertices", "pair_elements", "rocks_elements",
+           "candidates", "near_rocks", "place", "rover_planes", "separations", "terrain_gap", "top_over"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
 VERTICAL_TOL = 1e-12
@@ -282,35 +284,49 @@ def _area_centroid(poly, m):
 @_jit
 def _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO):
     """Step 1: the overlap as ``(V, idx, start, count, N, O, on_body, nf)``, ``nf = 0`` if none.
-    Faces are flat index lists with per-face start and count."""
+    Faces are flat index lists with per-face start and count.
+
+    The cuts come in the order that shrinks the piece fastest: each time by the plane that
+    the most vertices of the piece lie beyond. A plane no vertex lies beyond cuts nothing, now
+    or later (the piece only shrinks); a plane every vertex lies on or beyond leaves nothing.
+    """
     clip_body = bN.shape[0] >= rN.shape[0]
     if clip_body:
-        V, idx, start, count, N, O = bV.copy(), b_idx.copy(), b_start.copy(), b_count.copy(), bN.copy(), bO.copy()
+        V, idx, start, count, N, O = bV, b_idx, b_start, b_count, bN, bO
         cN, cO = rN, rO
     else:
-        V, idx, start, count, N, O = rV.copy(), r_idx.copy(), r_start.copy(), r_count.copy(), rN.copy(), rO.copy()
+        V, idx, start, count, N, O = rV, r_idx, r_start, r_count, rN, rO
         cN, cO = bN, bO
     onb = np.full(N.shape[0], clip_body)
     nf = N.shape[0]
     for a in range(3):
         if rV[:, a].min() >= bV[:, a].max() or bV[:, a].min() >= rV[:, a].max():
             return V, idx, start, count, N, O, onb, 0
-    # Planes the target lies wholly beyond mean no overlap; planes it lies wholly within cut nothing.
     n_planes = cN.shape[0]
-    cut_by = np.zeros(n_planes, np.bool_)
-    for j in range(n_planes):
-        lo, hi = np.inf, -np.inf
-        for i in range(V.shape[0]):
-            s = V[i, 0] * cN[j, 0] + V[i, 1] * cN[j, 1] + V[i, 2] * cN[j, 2] - cO[j]
-            lo, hi = min(lo, s), max(hi, s)
-        if lo >= 0.0:
-            return V, idx, start, count, N, O, onb, 0
-        cut_by[j] = hi > 0.0
-    for j in range(n_planes):
-        if not cut_by[j]:
-            continue
-        V, idx, start, count, N, O, onb, nf = _cut(V, idx, start[:nf], count[:nf], N[:nf], O[:nf],
-                                                   onb[:nf], cN[j], cO[j], not clip_body)
+    done = np.zeros(n_planes, np.bool_)
+    while True:
+        best, most = -1, 0
+        for j in range(n_planes):
+            if done[j]:
+                continue
+            lo = np.inf
+            beyond = 0
+            for i in range(V.shape[0]):
+                s = V[i, 0] * cN[j, 0] + V[i, 1] * cN[j, 1] + V[i, 2] * cN[j, 2] - cO[j]
+                lo = min(lo, s)
+                if s > 0.0:
+                    beyond += 1
+            if lo >= 0.0:
+                return V, idx, start, count, N, O, onb, 0
+            if beyond == 0:
+                done[j] = True
+            elif beyond > most:
+                best, most = j, beyond
+        if best < 0:
+            break
+        done[best] = True
+        V, idx, start, count, N, O, onb, nf = _cut(V, idx, start[:nf], count[:nf], N[:nf], O[:nf], onb[:nf],
+                                                   cN[best], cO[best], not clip_body)
         if nf == 0:
             break
     return V, idx, start, count, N, O, onb, nf
@@ -323,7 +339,7 @@ def overlap_vertices(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     r_idx, r_start, r_count = _flatten(rF, rC)
     b_idx, b_start, b_count = _flatten(bF, bC)
     V, _, _, _, _, _, _, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO)
-    return V if nf > 0 else np.zeros((0, 3))
+    return V.copy() if nf > 0 else np.zeros((0, 3))
 
 
 @_jit
@@ -791,14 +807,28 @@ def _lower_bound(r, lo, hi, normals, offsets, centers, diameters, rock_lo, rock_
 
 
 @_jit
-def overlapping(V, faces, fans, edges, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi, centers,
-                diameters, verts, vert_start, vert_count, axes, axis_start, axis_count, rock_edges, edge_start,
-                edge_count, margin, parallel_tol):
-    """The rocks (ids) the rover hull with vertices ``V`` overlaps, as ``RockTerrain.elements``
-    finds them: bounding boxes overlapping (``near_rocks``), the lower bounds of ``h_k`` that
-    ``_min_separation`` uses negative (``_lower_bound``), and ``h_k < 0`` (``separations``).
-    ``faces``, ``fans``, ``edges``: the hull's topology (``rover_planes``)."""
-    normals, offsets, corners = rover_planes(V, faces, fans)
+def place(bV, bN, bO, rot, t):
+    """The hull with body-frame vertices ``bV`` (n, 3), face normals ``bN`` (F, 3) and offsets
+    ``bO`` (F,) moved by ``x' = rot x + t``: ``(V, N, O)`` (``ConvexPolyhedron.moved``)."""
+    V = np.empty_like(bV)
+    N = np.empty_like(bN)
+    O = np.empty_like(bO)
+    for i in range(bV.shape[0]):
+        for a in range(3):
+            V[i, a] = rot[a, 0] * bV[i, 0] + rot[a, 1] * bV[i, 1] + rot[a, 2] * bV[i, 2] + t[a]
+    for f in range(bN.shape[0]):
+        for a in range(3):
+            N[f, a] = rot[a, 0] * bN[f, 0] + rot[a, 1] * bN[f, 1] + rot[a, 2] * bN[f, 2]
+        O[f] = bO[f] + N[f, 0] * t[0] + N[f, 1] * t[1] + N[f, 2] * t[2]
+    return V, N, O
+
+
+@_jit
+def candidates(V, N, O, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi, centers, diameters):
+    """The rocks (ids) the rover hull (vertices ``V``, faces ``N . x <= O``) may overlap: their
+    bounding boxes overlap the hull's (``near_rocks``) and the lower bound of ``h_k`` is negative
+    (``_lower_bound``). Every rock it overlaps is among them; the contact elements of the others
+    are empty."""
     lo = np.empty(3)
     hi = np.empty(3)
     for a in range(3):
@@ -808,15 +838,10 @@ def overlapping(V, faces, fans, edges, half, cell, nx, reach, order, cell_start,
     found = np.empty(near.shape[0], np.int64)
     n_found = 0
     for r in near:
-        if _lower_bound(r, lo, hi, normals, offsets, centers, diameters, rock_lo, rock_hi) < 0.0:
+        if _lower_bound(r, lo, hi, N, O, centers, diameters, rock_lo, rock_hi) < 0.0:
             found[n_found] = r
             n_found += 1
-    found = found[:n_found]
-    if n_found == 0:
-        return found
-    h = separations(found, V, normals, corners, edges, verts, vert_start, vert_count, axes, axis_start,
-                    axis_count, rock_edges, edge_start, edge_count, 0.0, False, margin, parallel_tol)
-    return found[h < 0.0]
+    return found[:n_found]
 
 
 @_jit

@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from .attitude import _rotation, rotation_matrix
+from .attitude import rotation_matrix
 from .contact import ContactParams, contact_wrench
 from .dynamics import STATE_SIZE, BrakeLaw, derivative, wheel_momentum
 from .flight import FlightStartsInContact, FreeFlight, apex_time, clearance_time, first_contact, sample_times
@@ -61,8 +61,8 @@ _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
 
 class TerrainModel(Protocol):
     def elements(self, hull: ConvexPolyhedron) -> ContactElements: ...
-    def wrench(self, hull: ConvexPolyhedron, v_com: NDArray[np.float64], omega_world: NDArray[np.float64],
-               r_com: NDArray[np.float64], params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64],
+               params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
     def gap(self, vertices: NDArray[np.float64]) -> float: ...
     def top_height_near(self, x_m: float, y_m: float, radius_m: float) -> float: ...
 
@@ -235,10 +235,8 @@ class HopSimulation:
             if self.rhs_evaluations > budget:
                 raise SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
                                       f"right-hand-side evaluations by t = {t:.6g} s (stalled)")
-            rot = _rotation(y[6:10])
-            r = y[0:3]
-            force, moment = terrain.wrench(hull.moved(rot, r), y[3:6], rot @ y[10:13], r, contact)
-            dy = derivative(y, mass, inertia, inertia_inv, gravity.acceleration(r), spin, center, force, moment,
+            force, moment = terrain.wrench(hull, y, contact)
+            dy = derivative(y, mass, inertia, inertia_inv, gravity.acceleration(y[0:3]), spin, center, force, moment,
                             h_ref + (t - t_ref) * h_rate, h_rate)
             if not np.isfinite(dy).all():
                 raise SimulationError(f"non-finite state derivative at t = {t:.6g} s (diverged)")

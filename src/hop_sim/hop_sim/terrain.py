@@ -82,7 +82,7 @@ from .attitude import quat_from_rotvec, rotation_matrix
 from .dynamics import STATE_SIZE
 from .contact import ContactParams, terrain_wrench
 from .geometry import GROUND_SLIVER_TOL, ContactElements, ConvexPolyhedron, ground_contact_elements
-from .overlap import (gram_matches, near_rocks, overlap_vertices, overlapping, rocks_elements, terrain_gap,
+from .overlap import (candidates, gram_matches, near_rocks, overlap_vertices, rocks_elements, terrain_gap,
                       top_over)
 
 if TYPE_CHECKING:
@@ -90,15 +90,17 @@ if TYPE_CHECKING:
 
 GROUND_ID = -1
 
-# The rock arguments of `contact.terrain_wrench` when the rover touches no rock.
-_NO_ROCKS = (np.zeros(0, dtype=np.int64), np.zeros((0, 3)), *(np.zeros(0, dtype=np.int64) for _ in range(3)),
-             np.zeros((0, 3)), np.zeros(0), *(np.zeros(0, dtype=np.int64) for _ in range(4)))
+# The rock-field arguments of `contact.terrain_wrench` for the ground alone.
+_NO_FIELD = (False, 0.0, 1.0, 1, 0.0, np.zeros(0, dtype=np.int64), np.zeros(2, dtype=np.int64), np.zeros((0, 3)),
+             np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+_NO_PACK = (np.zeros((0, 3)), *(np.zeros(0, dtype=np.int64) for _ in range(3)), np.zeros((0, 3)), np.zeros(0),
+            *(np.zeros(0, dtype=np.int64) for _ in range(4)))
 
 
-def _terrain_wrench(hull: ConvexPolyhedron, rocks: tuple, v_com, omega_world, r_com, params: ContactParams):
+def _wrench(hull: ConvexPolyhedron, state: NDArray[np.float64], field: tuple, pack: tuple, params: ContactParams):
     h = hull
-    return terrain_wrench(h._vertices, h._face_index, h._face_count, h._normals, h._offsets, GROUND_SLIVER_TOL,
-                          *rocks, v_com, omega_world, r_com, params.c_l, params.damping_n_s_m3,
+    return terrain_wrench(state, h._vertices, h._face_index, h._face_count, h._normals, h._offsets,
+                          GROUND_SLIVER_TOL, *field, *pack, params.c_l, params.damping_n_s_m3,
                           params.damping_depth_m, params.friction_mu, params.v_eps_m_s)
 
 
@@ -112,10 +114,13 @@ class FlatTerrain:
     def elements(self, hull: ConvexPolyhedron) -> ContactElements:
         return ground_contact_elements(hull, GROUND_ID)
 
-    def wrench(self, hull: ConvexPolyhedron, v_com: NDArray[np.float64], omega_world: NDArray[np.float64],
-               r_com: NDArray[np.float64], params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``contact_wrench`` of ``elements(hull)``, as ``(force, moment)``, in one compiled call."""
-        return _terrain_wrench(hull, _NO_ROCKS, v_com, omega_world, r_com, params)
+    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64],
+               params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The contact force and moment about the centre of mass on the rover in ``state``
+        (13,), ``hull`` in body components: ``contact_wrench`` of ``elements`` of the placed
+        hull, in one compiled call (``contact.terrain_wrench``)."""
+        force, moment, _ = _wrench(hull, state, _NO_FIELD, _NO_PACK, params)
+        return force, moment
 
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the part of ``hull`` below the ground: for a shallow overlap,
@@ -523,6 +528,9 @@ class RockTerrain:
                 np.maximum.at(self._cell_top, (j, i), hi[:, 2])
         self._gap_cap_m = 0.5 * spec.d_min_m
         self._edge_margin_m = _EDGE_MARGIN * spec.d_min_m
+        # The rock-field arguments of `contact.terrain_wrench` and `overlap.candidates`.
+        self._field = (True, half, self._cell, self._cells, self._reach, self._order, self._cell_start, lo, hi,
+                       self.centers_m, self.diameters_m)
         self._rocks: dict[int, ConvexPolyhedron] = {}
         self._pack = None
         self._pack_parts: list[ConvexPolyhedron] = []
@@ -540,7 +548,7 @@ class RockTerrain:
         (``gap``) is negative, each decomposed as ``geometry.polyhedron_contact_elements`` does
         (compiled, all rocks in one call: ``overlap.rocks_elements``)."""
         ground = ground_contact_elements(hull, GROUND_ID)
-        ids = self._overlapping(hull)
+        ids = self._candidates(hull)
         if len(ids) == 0:
             return ground
         h = hull
@@ -548,36 +556,32 @@ class RockTerrain:
                                                 ids, *self._packed(ids)))
         return ContactElements.concatenate([p for p in (ground, rocks) if len(p)])
 
-    def wrench(self, hull: ConvexPolyhedron, v_com: NDArray[np.float64], omega_world: NDArray[np.float64],
-               r_com: NDArray[np.float64], params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``contact_wrench`` of ``elements(hull)``, as ``(force, moment)``: the integrator's
-        question, the elements and eqs. 8-14 in one compiled call (``contact.terrain_wrench``)."""
-        ids = self._overlapping(hull)
-        return _terrain_wrench(hull, (ids, *self._packed(ids)) if len(ids) else _NO_ROCKS, v_com, omega_world,
-                               r_com, params)
+    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64],
+               params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The contact force and moment about the centre of mass on the rover in ``state``
+        (13,), ``hull`` in body components: ``contact_wrench`` of ``elements`` of the placed
+        hull, the integrator's question, in one compiled call (``contact.terrain_wrench``)."""
+        force, moment, missing = _wrench(hull, state, self._field, self._packed(()), params)
+        if len(missing):
+            force, moment, _ = _wrench(hull, state, self._field, self._packed(missing), params)
+        return force, moment
 
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the overlaps of ``hull`` with the ground and the rocks: for a
         shallow overlap, the corners of the contact patches."""
         below = hull.clipped_by_halfspace(_UP, 0.0)
         parts = [np.zeros((0, 3)) if below is None else below.vertices]
-        for k in self._overlapping(hull):
+        for k in self._candidates(hull):
             rock = self.rock(int(k))
             parts.append(overlap_vertices(hull._vertices, hull._face_index, hull._face_count, hull._normals,
                                           hull._offsets, rock._vertices, rock._face_index, rock._face_count,
                                           rock._normals, rock._offsets))
         return np.concatenate(parts)
 
-    def _overlapping(self, hull: ConvexPolyhedron) -> NDArray[np.int64]:
-        """The rocks ``hull`` overlaps: bounding boxes overlapping, separation negative
-        (compiled: ``overlap.overlapping``)."""
-        V = hull.vertices
-        topo = self._topology(V)
-        return overlapping(V, topo.faces, topo.fans, topo.edges, 0.5 * self.spec.size_m, self._cell, self._cells,
-                           self._reach, self._order, self._cell_start, self._lo, self._hi, self.centers_m,
-                           self.diameters_m, self._verts, self._vert_start, self._vert_count, self._axes,
-                           self._axis_start, self._axis_count, self._edges, self._edge_start, self._edge_count,
-                           self._edge_margin_m, _PARALLEL_TOL)
+    def _candidates(self, hull: ConvexPolyhedron) -> NDArray[np.int64]:
+        """The rocks ``hull`` may overlap, every rock it overlaps among them
+        (compiled: ``overlap.candidates``)."""
+        return candidates(hull._vertices, hull._normals, hull._offsets, *self._field[1:])
 
     def gap(self, vertices: NDArray[np.float64]) -> float:
         """Signed separation (m) of the rover's convex hull from the terrain, capped at
@@ -645,7 +649,7 @@ class RockTerrain:
         vertex, vertex count, first face and face count. Rocks are added as they are first
         touched; the arrays are rebuilt only then."""
         new = [int(k) for k in ids if self._pack_nv[k] == 0]
-        if new or self._pack is None:
+        if new:
             for k in new:
                 poly = self.rock(k)
                 self._pack_nv[k] = len(poly.vertices)
@@ -663,7 +667,8 @@ class RockTerrain:
             self._pack = (np.concatenate([p.vertices for p in polys]), index.astype(np.int64),
                           np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64), counts,
                           np.concatenate([p.normals for p in polys]), np.concatenate([p.offsets for p in polys]))
-        return (*self._pack, self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf)
+        return (*(_NO_PACK[:6] if self._pack is None else self._pack), self._pack_v0, self._pack_nv, self._pack_f0,
+                self._pack_nf)
 
     # --- internals ------------------------------------------------------------------------
     def _near(self, lo: NDArray[np.float64], hi: NDArray[np.float64], margin: float) -> NDArray[np.int64]:
