@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 
 from hop_sim import config, scenario
 from hop_sim.dynamics import STATE_SIZE, angular_momentum_world, rhs
-from hop_sim.flight import CONTACT_TOL_M, FreeFlight, apex_time, clearance_time, first_contact
+from hop_sim.flight import (CONTACT_TOL_M, MAX_GAP_EVALUATIONS, FlightGrazes, FreeFlight, apex_time, clearance_time,
+                            first_contact)
 from hop_sim.flywheel import BrakeCommand
 from hop_sim.gravity import PointMassGravity, UniformGravity
 from hop_sim.rover import RoverModel
@@ -138,6 +139,35 @@ def test_a_grazing_edge_is_found_if_it_dips_deeper_than_the_contact_tolerance(de
         assert touchdown == pytest.approx(math.pi / 2 - dip_s, abs=1e-9)
     else:
         assert touchdown is None
+
+
+class _Skimming:
+    """A terrain the hull skims at a picometre, wherever it is: no piece of a flight can be
+    cleared by the rate bound unless it is shorter than about 2e-11 s."""
+
+    def __init__(self) -> None:
+        self.gaps = 0
+
+    def gap(self, vertices):
+        self.gaps += 1
+        return 1e-12
+
+    def top_height_near(self, x_m, y_m, radius_m):
+        return 1.0
+
+
+def test_a_flight_skimming_the_terrain_is_given_up_after_the_evaluation_budget():
+    model = RoverModel()
+    y0 = np.zeros(STATE_SIZE)
+    y0[2], y0[4], y0[9], y0[11] = 0.1, 3e-5, 1.0, 0.78
+    flight = FreeFlight.start(0.0, y0, model, UniformGravity(g_m_s2=1e-4), None)
+    terrain = _Skimming()
+    with pytest.raises(FlightGrazes, match=f"{MAX_GAP_EVALUATIONS} gap evaluations"):
+        first_contact(flight, terrain, model.hull_vertices, 0.02)
+    assert terrain.gaps == MAX_GAP_EVALUATIONS
+    # The hop leaves such a flight to the integrator.
+    sim = HopSimulation(model, _paper().simulation.contact, terrain, UniformGravity(g_m_s2=1e-4))
+    assert sim._fly(flight, 0.02, watching_apex=False) is None
 
 
 def test_closed_form_applies_only_to_uniform_gravity_an_isotropic_rover_and_idle_wheels():

@@ -59,7 +59,8 @@ separating-axis value) also changes through the turning of the rover's own face 
 directions, by up to about ``|w|`` times the distance to the rock, and is not smooth: the
 rate bound alone applies, and for a tumbling rover next to a rock it is not strict, so a
 grazing touch between two evaluations could be missed there; a near miss of a rock also
-costs about ``V / clearance`` evaluations per second of it. The integrator has the same
+costs about ``V / clearance`` evaluations per second of it, so after ``MAX_GAP_EVALUATIONS``
+the search gives up (``FlightGrazes``) and the flight is integrated instead. The integrator has the same
 kind of risk at the scale of its steps (it tests the gap's sign at step ends only).
 
 The take-off's confirmations (``simulate.py``) are the apex, in closed form
@@ -88,7 +89,8 @@ from .gravity import GravityModel, UniformGravity
 from .rover import RoverModel
 from .terrain import FlatTerrain
 
-__all__ = ["CONTACT_TOL_M", "SAMPLE_TOL_M", "FlightStartsInContact", "FreeFlight",
+__all__ = ["CONTACT_TOL_M", "MAX_GAP_EVALUATIONS", "SAMPLE_TOL_M", "FlightGrazes", "FlightStartsInContact",
+           "FlightUnresolved", "FreeFlight",
            "apex_time", "clearance_time", "first_contact", "sample_times"]
 
 CONTACT_TOL_M = 1e-13
@@ -102,10 +104,26 @@ _ISOTROPY_RTOL = 1e-12
 # A piece shorter than this many ulps of its end time cannot be split further.
 _ULPS = 4.0
 
+MAX_GAP_EVALUATIONS = 2_000
+"""Gap evaluations after which ``first_contact`` gives a flight up (``FlightGrazes``), about
+50 ms of them on a rock field. The flights of 32 take-offs on four rock presets took 135
+(median) to 527 evaluations to their apex."""
 
-class FlightStartsInContact(RuntimeError):
+
+class FlightUnresolved(RuntimeError):
+    """The closed-form event search cannot settle this flight: leave it to the integrator."""
+
+
+class FlightStartsInContact(FlightUnresolved):
     """The gap is not positive at the flight's start and the flight never clears it: the
     segment is contact, not flight (a grazing contact end); leave it to the integrator."""
+
+
+class FlightGrazes(FlightUnresolved):
+    """The search took more than ``MAX_GAP_EVALUATIONS`` gap evaluations: the hull skims the
+    terrain (a rover turning on a rock's face nanometres off it, say), where the rate bound
+    clears only pieces of about ``gap / V`` seconds; the integrator, which tests the gap at
+    its steps, is cheaper there."""
 
 
 def _quat_mul(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -289,7 +307,8 @@ def first_contact(flight: FreeFlight, terrain, hull_vertices: NDArray[np.float64
     the rover's, about its centre of mass in body axes.
 
     Raises ``FlightStartsInContact`` when the gap is negative at the start and no positive gap
-    is found before it turns down again: the segment is not a flight.
+    is found before it turns down again: the segment is not a flight; ``FlightGrazes`` after
+    ``MAX_GAP_EVALUATIONS`` evaluations of the gap.
     """
     radius = float(np.linalg.norm(hull_vertices, axis=1).max())
     # Only the ground's gap (the lowest vertex height) is known to be a minimum of smooth
@@ -300,6 +319,9 @@ def first_contact(flight: FreeFlight, terrain, hull_vertices: NDArray[np.float64
 
     def gap(tau: float) -> float:
         if tau not in gaps:
+            if len(gaps) >= MAX_GAP_EVALUATIONS:
+                raise FlightGrazes(f"flight from t = {flight.t0_s:.9g} s: no touchdown or clearance decided in "
+                                   f"{MAX_GAP_EVALUATIONS} gap evaluations, by t = {flight.t0_s + tau:.9g} s")
             gaps[tau] = float(terrain.gap(flight.vertices(tau, hull_vertices)))
         return gaps[tau]
 

@@ -50,7 +50,7 @@ from scipy.integrate import solve_ivp
 from .attitude import rotation_matrix
 from .contact import ContactParams, contact_wrench
 from .dynamics import STATE_SIZE, BrakeLaw, derivative, wheel_momentum
-from .flight import FlightStartsInContact, FreeFlight, apex_time, clearance_time, first_contact, sample_times
+from .flight import FlightUnresolved, FreeFlight, apex_time, clearance_time, first_contact, sample_times
 from .flywheel import BrakeCommand
 from .geometry import ContactElements, ConvexPolyhedron
 from .gravity import GravityModel
@@ -391,8 +391,9 @@ class HopSimulation:
 
     def _fly(self, flight: FreeFlight, t_stop: float, watching_apex: bool) -> _Segment | None:
         """The closed-form flight up to ``t_stop`` or its first event, where the integrator
-        with the run's events would stop; ``None`` if the flight does not clear the terrain
-        at its start (a grazing contact end: left to the integrator)."""
+        with the run's events would stop; ``None`` if the event search cannot settle it
+        (``flight.FlightUnresolved``: a grazing contact end, or a hull skimming a rock), which
+        leaves the flight to the integrator."""
         hit = None
         if watching_apex:
             apex = apex_time(flight)
@@ -403,7 +404,7 @@ class HopSimulation:
                 t_stop, hit = clear, "apex"
         try:
             touch = first_contact(flight, self.terrain, self.model.hull_vertices, t_stop)
-        except FlightStartsInContact:
+        except FlightUnresolved:
             return None
         if touch is not None:
             t_stop, hit = touch, "gap"
