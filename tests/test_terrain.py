@@ -11,7 +11,8 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import kstest
 
 from hop_sim import cli, config, scenario
-from hop_sim.contact import ContactParams
+from hop_sim.attitude import rotation_matrix
+from hop_sim.contact import ContactParams, contact_wrench
 from hop_sim.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
 from hop_sim.terrain import (
     GROUND_ID,
@@ -182,6 +183,42 @@ def random_poses(terrain, rng, count, depth_m):
             mid = 0.5 * (lo + hi)
             lo, hi = (mid, hi) if len(terrain.elements(placed_cube(x, y, mid, R))) else (lo, mid)
         yield placed_cube(x, y, hi - depth_m, R)
+
+
+def test_wrench_is_the_contact_wrench_of_the_elements_whatever_order_rocks_were_built_in():
+    # Two copies of the 1-2 cm terrain, asked about the same 30 moving states in opposite
+    # orders, so that each packs the rocks it touches in another order and grows its store
+    # at other times: the integrator's one-call wrench must not depend on that, and must be
+    # eqs. 8-14 over the elements the same terrain reports.
+    rng = np.random.default_rng(8)
+    params = ContactParams(friction_mu=0.6)
+    terrain = make_terrain("rocks_1_2cm", seed=0)
+    states = []
+    for hull in random_poses(terrain, rng, 30, 2e-4):
+        state = np.zeros(13)
+        state[0:3] = hull.vertices.mean(axis=0)
+        rot = Rotation.align_vectors(hull.vertices - state[0:3], CUBE.vertices)[0]
+        state[6:10] = rot.as_quat()
+        state[3:6] = rng.normal(0.0, 1e-3, 3)
+        state[10:13] = rng.normal(0.0, 1e-2, 3)
+        states.append(state)
+    forward = [make_terrain("rocks_1_2cm", seed=0).wrench(CUBE, s, params) for s in states]
+    other = make_terrain("rocks_1_2cm", seed=0)
+    backward = [other.wrench(CUBE, s, params) for s in reversed(states)][::-1]
+    for (f, m), (fb, mb) in zip(forward, backward):
+        assert np.array_equal(f, fb) and np.array_equal(m, mb)
+    assert other._pack_fill[0] > 64  # grown past its first capacity
+    for s, (f, m) in zip(states, backward):
+        rot = rotation_matrix(s[6:10])
+        reference = contact_wrench(other.elements(CUBE.transformed(rot, s[0:3])), s[3:6], rot @ s[10:13], s[0:3],
+                                   params)
+        # The same placement and elements, summed in the same order; the two compiled copies of
+        # eqs. 8-14 fuse multiply-adds differently (measured up to 1e-12 of the summed normal
+        # load), where one rock more or less would change the sum by percents.
+        scale = float(reference.normal_force.sum())
+        assert scale > 0.0
+        assert np.abs(f - reference.force).max() <= 1e-10 * scale
+        assert np.abs(m - reference.moment).max() <= 1e-10 * scale * 0.2
 
 
 @pytest.mark.parametrize("depth_m", [1e-6, -1e-6, 3e-4])

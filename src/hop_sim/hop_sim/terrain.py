@@ -532,10 +532,10 @@ class RockTerrain:
         self._field = (True, half, self._cell, self._cells, self._reach, self._order, self._cell_start, lo, hi,
                        self.centers_m, self.diameters_m)
         self._rocks: dict[int, ConvexPolyhedron] = {}
-        self._pack = None
-        self._pack_parts: list[ConvexPolyhedron] = []
-        self._pack_ids: list[int] = []
         self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf = (np.zeros(n, dtype=np.int64) for _ in range(4))
+        self._pack_store = list(_NO_PACK[:6])
+        self._pack_fill = (0, 0, 0)
+        self._pack = (*self._pack_store, self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf)
         self._topologies: list[_HullTopology] = []
 
     def __repr__(self) -> str:
@@ -561,7 +561,7 @@ class RockTerrain:
         """The contact force and moment about the centre of mass on the rover in ``state``
         (13,), ``hull`` in body components: ``contact_wrench`` of ``elements`` of the placed
         hull, the integrator's question, in one compiled call (``contact.terrain_wrench``)."""
-        force, moment, missing = _wrench(hull, state, self._field, self._packed(()), params)
+        force, moment, missing = _wrench(hull, state, self._field, self._pack, params)
         if len(missing):
             force, moment, _ = _wrench(hull, state, self._field, self._packed(missing), params)
         return force, moment
@@ -643,32 +643,44 @@ class RockTerrain:
             self._rocks[k] = poly
         return poly
 
-    def _packed(self, ids: NDArray[np.int64]) -> tuple[NDArray, ...]:
+    def _packed(self, ids) -> tuple[NDArray, ...]:
         """The cut rocks as ``overlap.rocks_elements`` reads them, ``ids`` among them: vertices,
         face vertex indices, face starts and counts, normals, offsets, and per rock its first
         vertex, vertex count, first face and face count. Rocks are added as they are first
-        touched; the arrays are rebuilt only then."""
-        new = [int(k) for k in ids if self._pack_nv[k] == 0]
-        if new:
-            for k in new:
-                poly = self.rock(k)
-                self._pack_nv[k] = len(poly.vertices)
-                self._pack_parts.append(poly)
-                self._pack_ids.append(k)
-            polys = self._pack_parts
-            nv = np.array([len(p.vertices) for p in polys], dtype=np.int64)
-            nf = np.array([len(p.normals) for p in polys], dtype=np.int64)
-            counts = np.concatenate([p._face_count for p in polys]).astype(np.int64)
-            index = np.concatenate([row[:c] for p in polys for row, c in zip(p._face_index, p._face_count)])
-            ids_built = np.array(self._pack_ids, dtype=np.int64)
-            self._pack_v0[ids_built] = np.concatenate([[0], np.cumsum(nv)[:-1]])
-            self._pack_f0[ids_built] = np.concatenate([[0], np.cumsum(nf)[:-1]])
-            self._pack_nf[ids_built] = nf
-            self._pack = (np.concatenate([p.vertices for p in polys]), index.astype(np.int64),
-                          np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64), counts,
-                          np.concatenate([p.normals for p in polys]), np.concatenate([p.offsets for p in polys]))
-        return (*(_NO_PACK[:6] if self._pack is None else self._pack), self._pack_v0, self._pack_nv, self._pack_f0,
-                self._pack_nf)
+        touched, at the end of arrays that double in size when full (the rows past the last
+        rock are unused)."""
+        for k in ids:
+            if self._pack_nv[k] == 0:
+                self._pack_rock(int(k))
+        return self._pack
+
+    def _pack_rock(self, k: int) -> None:
+        poly = self.rock(k)
+        V, N, O = poly._vertices, poly._normals, poly._offsets
+        count = poly._face_count.astype(np.int64)
+        index = np.concatenate([row[:c] for row, c in zip(poly._face_index, count)]).astype(np.int64)
+        fill = self._pack_fill
+        need = (fill[0] + len(V), fill[1] + len(index), fill[2] + len(N))
+        store = self._pack_store
+        if any(n > len(a) for n, a in zip(need, (store[0], store[1], store[2]))):
+            grown = []
+            for a, used, n in zip(store, (fill[0], fill[1], fill[2], fill[2], fill[2], fill[2]),
+                                  (need[0], need[1], need[2], need[2], need[2], need[2])):
+                bigger = np.zeros((max(2 * len(a), n, 64),) + a.shape[1:], dtype=a.dtype)
+                bigger[:used] = a[:used]
+                grown.append(bigger)
+            store = self._pack_store = grown
+        pV, p_idx, p_fstart, p_fcount, pN, pO = store
+        pV[fill[0]:need[0]] = V
+        p_idx[fill[1]:need[1]] = index
+        p_fstart[fill[2]:need[2]] = fill[1] + np.concatenate([[0], np.cumsum(count)[:-1]])
+        p_fcount[fill[2]:need[2]] = count
+        pN[fill[2]:need[2]] = N
+        pO[fill[2]:need[2]] = O
+        self._pack_v0[k], self._pack_f0[k], self._pack_nf[k] = fill[0], fill[2], len(N)
+        self._pack_nv[k] = len(V)
+        self._pack_fill = need
+        self._pack = (*store, self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf)
 
     # --- internals ------------------------------------------------------------------------
     def _near(self, lo: NDArray[np.float64], hi: NDArray[np.float64], margin: float) -> NDArray[np.int64]:
