@@ -5,9 +5,11 @@ Run from the repository root:
     PYTHONPATH=src/hop_sim python benchmarks/bench_terrain.py
 
 - build: generating the 1-2 cm terrain (17,778 rocks) with its index (target <= 3 s);
-- contact: one contact evaluation as the integrator does it (``HopSimulation.contact_state``:
-  place the hull, find the elements with the ground and the rocks, sum the forces of eqs.
-  8-14) and one gap evaluation, for the rover settled at rest (target <= 200 us);
+- contact: one contact evaluation, for the rover settled at rest (target <= 200 us): as the
+  integrator does it (``terrain.wrench``, one compiled call: place the hull, find the rocks
+  it may overlap, the elements with them and the ground, the forces of eqs. 8-14), and as
+  the nodes and the settling do it, with the elements returned
+  (``HopSimulation.contact_state``); and one gap evaluation;
 - the same on a terrain of 10x the area at the same rock density (target <= 1.5x): at the
   settled pose, and over 40 poses pressed 0.2 mm into the rocks at random spots, which
   compares the two terrains over the same distribution of contacts;
@@ -71,6 +73,9 @@ def contact_case(sc: scenario.Scenario) -> dict:
     geometry = sum(median_us(lambda k=k: polyhedron_contact_elements(hull, sim.terrain.rock(k), k)) for k in rocks)
     poses = list(pressed_poses(sim, np.random.default_rng(1), 40))
     return {
+        "wrench_us": median_us(lambda: sim.terrain.wrench(sim.hull, rest, sim.contact)),
+        "pressed_wrench_us": float(np.median([median_us(lambda s=s: sim.terrain.wrench(sim.hull, s, sim.contact), 30)
+                                              for s in poses])),
         "contact_us": median_us(lambda: sim.contact_state(rest)),
         "gap_us": median_us(lambda: sim.gap(rest)),
         "rocks_touched": len(rocks),
@@ -86,21 +91,27 @@ def main() -> None:
     rows.append(("build 1-2 cm terrain (17,778 rocks)", f"{np.median(times):.2f} s", "<= 3 s"))
     small = contact_case(sc)
     rows += [
-        ("contact evaluation at rest, 1-2 cm", f"{small['contact_us']:.0f} us", "<= 200 us"),
+        ("contact evaluation at rest, 1-2 cm (terrain.wrench)", f"{small['wrench_us']:.0f} us", "<= 200 us"),
+        ("  with the elements (contact_state)", f"{small['contact_us']:.0f} us", ""),
         (f"  its {small['rocks_touched']} rock pairs one by one (polyhedron_contact_elements)", f"{small['geometry_us']:.0f} us", ""),
         ("gap evaluation at rest, 1-2 cm", f"{small['gap_us']:.0f} us", ""),
-        ("contact, 40 pressed poses, 1-2 cm", f"{small['pressed_us']:.0f} us", ""),
+        ("contact, 40 pressed poses, 1-2 cm (terrain.wrench)", f"{small['pressed_wrench_us']:.0f} us", ""),
+        ("  with the elements (contact_state)", f"{small['pressed_us']:.0f} us", ""),
     ]
     big, big_build = build("terrain.preset=rocks_1_2cm", f"terrain.size_m={2.0 * math.sqrt(10.0)}")
     rows.append((f"build 10x area ({big.simulation.terrain.rock_count:,} rocks)", f"{big_build:.2f} s", ""))
     large = contact_case(big)
     rows += [
-        ("contact evaluation at rest, 10x area", f"{large['contact_us']:.0f} us "
-         f"({large['contact_us'] / small['contact_us']:.2f}x)", "<= 1.5x"),
+        ("contact evaluation at rest, 10x area (terrain.wrench)", f"{large['wrench_us']:.0f} us "
+         f"({large['wrench_us'] / small['wrench_us']:.2f}x)", "<= 1.5x"),
+        ("  with the elements (contact_state)", f"{large['contact_us']:.0f} us "
+         f"({large['contact_us'] / small['contact_us']:.2f}x)", ""),
         (f"  its {large['rocks_touched']} rock pairs one by one (polyhedron_contact_elements)", f"{large['geometry_us']:.0f} us", ""),
         ("gap evaluation at rest, 10x area", f"{large['gap_us']:.0f} us ({large['gap_us'] / small['gap_us']:.2f}x)", ""),
-        ("contact, 40 pressed poses, 10x area", f"{large['pressed_us']:.0f} us "
-         f"({large['pressed_us'] / small['pressed_us']:.2f}x)", "<= 1.5x"),
+        ("contact, 40 pressed poses, 10x area (terrain.wrench)", f"{large['pressed_wrench_us']:.0f} us "
+         f"({large['pressed_wrench_us'] / small['pressed_wrench_us']:.2f}x)", "<= 1.5x"),
+        ("  with the elements (contact_state)", f"{large['pressed_us']:.0f} us "
+         f"({large['pressed_us'] / small['pressed_us']:.2f}x)", ""),
     ]
     takeoffs = []
     for preset in PRESETS:
