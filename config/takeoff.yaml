@@ -32,6 +32,8 @@
       x_m: 0.0
       y_m: 0.0
       yaw_rad: 0.0
+      placement: settled        # settled: at rest on what holds it; placed: level, lowered onto it
+      clearance_m: 0.0          # placed: this far above the first terrain body under it
     integrator:
       method: LSODA
       rtol: 1.0e-8

@@ -308,6 +308,27 @@ def test_rover_settled_at_a_random_position_on_rocks_is_at_rest_in_contact_held_
     assert np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2]
 
 
+@pytest.mark.parametrize("preset, clearance_m", [("flat", 0.0), ("rocks_5_6cm", 0.0), ("rocks_5_6cm", 0.002)])
+def test_placed_start_is_level_at_rest_pressed_to_carry_the_weight_or_the_clearance_above(preset, clearance_m):
+    sc = scenario.build(config.load(overrides=[f"terrain.preset={preset}", "start.placement=placed",
+                                               f"start.clearance_m={clearance_m}", "start.x_m=0.3",
+                                               "start.y_m=-0.2", "start.yaw_rad=0.4"]))
+    state = sc.start_state()
+    sim = sc.simulation
+    if clearance_m > 0.0:
+        # Lowered by the gap until within 1e-9 m of the clearance, never below it.
+        assert clearance_m <= sim.gap(state) <= clearance_m + 1e-9
+    else:
+        # Pressed in until the springs carry the weight (on flat ground, the resting state).
+        force = sim.contact_state(state)[1]
+        assert force[2] == pytest.approx(sim.model.mass_kg * 1e-4, rel=1e-6)
+        if preset == "flat":
+            assert state[2] == pytest.approx(sc.resting_state(0.3, -0.2, 0.4)[2], abs=1e-12)
+    assert state[0:2] == pytest.approx([0.3, -0.2], abs=0.0)
+    assert Rotation.from_quat(state[6:10]).as_rotvec() == pytest.approx([0.0, 0.0, 0.4], abs=1e-15)
+    assert not state[3:6].any() and not state[10:13].any()
+
+
 def test_gap_of_a_rover_deep_below_the_ground_is_negative():
     # A flight search samples poses far past touchdown; the gap must still answer there.
     terrain = make_terrain("rocks_11_12cm", seed=0)
@@ -412,6 +433,9 @@ def test_mesh_is_the_ground_square_and_the_rocks_above_it(tmp_path):
     (["terrain.preset=rocks_1_2cm", "terrain.embed_fraction=1"], "terrain.embed_fraction"),
     (["terrain.preset=rocks_1_2cm", "terrain.shapes=cube,pebble"], "terrain.shapes"),
     (["terrain.preset=rocks_1_2cm", "terrain.seed=-3"], "terrain.seed"),
+    (["start.placement=dropped"], "start.placement"),
+    (["start.placement=placed", "start.clearance_m=-0.001"], "start.clearance_m"),
+    (["start.clearance_m=0.002"], "start.clearance_m"),
 ])
 def test_bad_terrain_config_is_a_one_line_error_naming_the_key(overrides, key):
     with pytest.raises(config.ConfigError) as err:

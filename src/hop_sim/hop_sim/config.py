@@ -56,6 +56,8 @@ DEFAULTS: dict[str, Any] = {
     "start.x_m": 0.0,
     "start.y_m": 0.0,
     "start.yaw_rad": 0.0,
+    "start.placement": "settled",          # settled (at rest on what holds it) or placed (level, lowered)
+    "start.clearance_m": 0.0,              # placed: this far above the first terrain body under it
     "integrator.method": "LSODA",
     "integrator.rtol": 1.0e-8,
     "integrator.atol_scale": 1.0,          # multiplies every absolute tolerance

@@ -21,7 +21,7 @@ from .flywheel import BrakeCommand, FlywheelSet
 from .gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
 from .rover import RoverModel
 from .simulate import HopResult, HopSettings, HopSimulation, IntegratorSettings
-from .terrain import FlatTerrain, RockTerrain, make_terrain, settled_state
+from .terrain import FlatTerrain, RockTerrain, make_terrain, placed_state, settled_state
 
 
 def _as_config_error(build, *args, **kwargs):
@@ -134,9 +134,14 @@ class Scenario:
         return y
 
     def start_state(self) -> NDArray[np.float64]:
-        """The configured start: resting on flat ground, or settled at rest on the rocks."""
+        """The configured start (``start.placement``): ``settled``, resting on flat ground or
+        settled at rest on the rocks; ``placed``, level and lowered to ``start.clearance_m``
+        above the terrain (``terrain.placed_state``), the brake starting before anything holds
+        the rover."""
         cfg = self.config
         x, y, yaw = cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"]
+        if cfg["start.placement"] == "placed":
+            return _as_config_error(placed_state, self, x, y, yaw, cfg["start.clearance_m"])
         if isinstance(self.simulation.terrain, RockTerrain):
             return _as_config_error(settled_state, self, x, y, yaw)
         return self.resting_state(x, y, yaw)
@@ -160,4 +165,15 @@ def build(cfg: dict[str, Any]) -> Scenario:
                            settle_speed_m_s=cfg["hop.settle_speed_m_s"],
                            settle_time_s=cfg["hop.settle_time_s"])
     simulation = _as_config_error(HopSimulation, model, contact, terrain, gravity, integrator, hop)
+    _check_start(cfg)
     return Scenario(config=cfg, simulation=simulation, brake=brake)
+
+
+def _check_start(cfg: dict[str, Any]) -> None:
+    placement, clearance = cfg["start.placement"], cfg["start.clearance_m"]
+    if placement not in ("settled", "placed"):
+        raise ConfigError(f"start.placement = {placement!r}: must be settled or placed")
+    if clearance < 0.0:
+        raise ConfigError(f"start.clearance_m = {clearance!r}: must be >= 0")
+    if clearance > 0.0 and placement != "placed":
+        raise ConfigError(f"start.clearance_m = {clearance!r}: applies to start.placement = placed only")

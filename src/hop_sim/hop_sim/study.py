@@ -69,9 +69,10 @@ run arrives; a rerun runs only the ids not yet there, so an interrupted study lo
 finished. A run that fails (an integration error, a rover that does not settle) is a row with
 ``ok = 0`` and the error: finished, and not run again.
 
-Starting states: on flat ground the rover rests sunk by m g / (c_l A) (``Scenario.resting_state``,
-exact there, as ``hop takeoff`` does); on rocks it is first settled at rest where it is placed
-(``terrain.settled_state``). Each worker builds a terrain once and keeps it for the runs that
+Starting states (``start.placement``, as ``hop takeoff`` has them): ``settled``, on flat ground
+the rover rests sunk by m g / (c_l A) (``Scenario.resting_state``, exact there) and on rocks it
+is first settled at rest where it is placed (``terrain.settled_state``); ``placed``, level and
+lowered to ``start.clearance_m`` above the terrain (``terrain.placed_state``). Each worker builds a terrain once and keeps it for the runs that
 follow (building the 1-2 cm field takes seconds), and keeps settled states by everything
 settling depends on (the configuration less the brake), so a sweep over the brake settles
 each position once.
@@ -584,7 +585,7 @@ def _scenario(cfg: dict[str, Any]) -> scenario.Scenario:
 
 def _start(built: scenario.Scenario) -> np.ndarray:
     cfg = built.config
-    if isinstance(built.simulation.terrain, terrain.FlatTerrain):
+    if isinstance(built.simulation.terrain, terrain.FlatTerrain) or cfg["start.placement"] != "settled":
         return built.start_state()
     key = json.dumps({k: v for k, v in cfg.items() if not k.startswith("brake.")}, sort_keys=True)
     state = _cached(_SETTLED, key, _MAX_SETTLED, lambda: terrain.settled_state(

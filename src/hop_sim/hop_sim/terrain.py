@@ -811,8 +811,40 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
     ``simulate.SimulationError`` if the dynamic settle is not at rest after ``max_time_s``.
     """
     sim = getattr(scenario_or_simulation, "simulation", scenario_or_simulation)
+    state = placed_state(sim, x_m, y_m, yaw_rad, drop_m, pressed=False)
+    if not dynamic and drop_m == 0.0:
+        tipped = _tip_to_rest(sim, state)
+        if tipped is not None:
+            static = _static_pose(sim, tipped)
+            if static is not tipped and _held_by_friction(sim, static):
+                return static
+            # Released where the quasi-static path ended, on the supports it found.
+            state = tipped
+    rest = sim.settle(state, max_time_s)
+    rest[3:6] = 0.0
+    rest[10:13] = 0.0
+    return _static_pose(sim, rest)
+
+
+def placed_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float = 0.0,
+                 clearance_m: float = 0.0, *, pressed: bool = True) -> NDArray[np.float64]:
+    """The rover level at (x, y), turned by ``yaw`` about +z, at rest, lowered until its hull
+    is ``clearance_m`` above the first terrain body under it (``start.placement = placed``;
+    step 1 of ``settled_state``): state (13,). With no clearance and ``pressed``, it is then
+    pressed in, level, until the springs carry its weight (on flat ground: the resting
+    state); nothing balances the moment of that load about the centre of mass, so on rocks
+    it starts to tip as the brake starts. (Merely touching, with nothing pressed in, the
+    rover would bounce on the elastic layer at nanometres with next to no damping, eq. 9,
+    and the integrator would chatter between contact start and end.)
+
+    Raises ``ValueError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` /
+    ``start.clearance_m`` for a position off the terrain (the hull must fit on the plane) or a
+    non-finite value."""
+    sim = getattr(scenario_or_simulation, "simulation", scenario_or_simulation)
     terrain = sim.terrain
     radius = sim.hull_radius_m
+    if not (_is_number(clearance_m) and math.isfinite(clearance_m) and clearance_m >= 0.0):
+        raise ValueError(f"start.clearance_m = {clearance_m!r}: must be a finite number >= 0")
     for key, value in (("start.x_m", x_m), ("start.y_m", y_m), ("start.yaw_rad", yaw_rad)):
         if not (_is_number(value) and math.isfinite(value)):
             raise ValueError(f"{key} = {value!r}: must be a finite number")
@@ -826,25 +858,17 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
     q = quat_from_rotvec([0.0, 0.0, yaw_rad])
     low = float((sim.model.hull_vertices @ rotation_matrix(q).T)[:, 2].min())
     state = np.zeros(STATE_SIZE)
-    state[0:3] = (x_m, y_m, terrain.top_height_near(x_m, y_m, radius) - low + drop_m)
+    state[0:3] = (x_m, y_m, terrain.top_height_near(x_m, y_m, radius) - low + clearance_m)
     state[6:10] = q
     for _ in range(_LOWERING_STEPS):
         gap = sim.gap(state)
-        if gap - drop_m <= _LOWERING_TOL_M:
+        if gap - clearance_m <= _LOWERING_TOL_M:
             break
-        state[2] -= gap - drop_m
-    if not dynamic and drop_m == 0.0:
-        tipped = _tip_to_rest(sim, state)
-        if tipped is not None:
-            static = _static_pose(sim, tipped)
-            if static is not tipped and _held_by_friction(sim, static):
-                return static
-            # Released where the quasi-static path ended, on the supports it found.
-            state = tipped
-    rest = sim.settle(state, max_time_s)
-    rest[3:6] = 0.0
-    rest[10:13] = 0.0
-    return _static_pose(sim, rest)
+        state[2] -= gap - clearance_m
+    if pressed and clearance_m == 0.0:
+        loaded = _pressed(sim, state)
+        return state if loaded is None else loaded
+    return state
 
 
 def _held_by_friction(sim, state: NDArray[np.float64]) -> bool:
@@ -996,24 +1020,40 @@ def _static_pose(sim, rest: NDArray[np.float64]) -> NDArray[np.float64]:
         return [(force[2] + weight) / scale, moment[0] / (scale * sim.hull_radius_m),
                 moment[1] / (scale * sim.hull_radius_m)]
 
-    # First the height alone, where the springs carry the weight (the vertical load grows with
-    # the depth), a start from which the full search converges: pressed just into a rock's
-    # tip, a rover feels almost nothing, and a Newton step from there overshoots.
-    def lift(dz):
-        return residual(np.array([dz, 0.0, 0.0]))[0]
-
-    step, start = 1e-9 / _HEIGHT_STEP_M, lift(0.0)
-    side = -1.0 if start < 0.0 else 1.0
-    for _ in range(60):
-        if (lift(side * step) > 0.0) != (start > 0.0):
-            break
-        step *= 2.0
-    else:
+    # First the height alone, where the springs carry the weight, a start from which the full
+    # search converges: pressed just into a rock's tip, a rover feels almost nothing, and a
+    # Newton step from there overshoots.
+    pressed = _pressed(sim, rest)
+    if pressed is None:
         return rest
-    dz = brentq(lift, 0.0, side * step, xtol=1e-12 / _HEIGHT_STEP_M) if start != 0.0 else 0.0
+    dz = (pressed[2] - rest[2]) / _HEIGHT_STEP_M
     solution = root(residual, np.array([dz, 0.0, 0.0]), method="hybr")
     if not (solution.success and np.abs(solution.x).max() < _STATIC_REACH
             and np.abs(residual(solution.x)).max() < _STATIC_RESIDUAL):
         return rest
     static = pose(solution.x)
     return static if sim.gap(static) < 0.0 else rest
+
+
+def _pressed(sim, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """``state`` moved along z, attitude held, to where the vertical load of the springs
+    (eq. 8) carries the weight (it grows with the depth); ``None`` if no such height is found
+    within 2^60 nm of it."""
+    weight = sim.model.mass_kg * float(sim.gravity.acceleration(state[0:3])[2])
+
+    def lift(dz):
+        moved = state.copy()
+        moved[2] += dz
+        return (sim.contact_state(moved)[1][2] + weight) / abs(weight)
+
+    step, start = 1e-9, lift(0.0)
+    side = -1.0 if start < 0.0 else 1.0
+    for _ in range(60):
+        if (lift(side * step) > 0.0) != (start > 0.0):
+            break
+        step *= 2.0
+    else:
+        return None
+    out = state.copy()
+    out[2] += brentq(lift, 0.0, side * step, xtol=1e-12) if start != 0.0 else 0.0
+    return out
