@@ -1,9 +1,10 @@
 """One hop, integrated: brake, take-off, flight, touchdown, bounces, rest (SPEC §3).
 
-The equations of motion (``dynamics.rhs``) are integrated with SciPy's ``solve_ivp`` (LSODA by
-default: it switches between a stiff BDF and a non-stiff Adams method, which suits a hop that
-alternates stiff contact and free flight), with error control on every state component and
-event location at:
+The equations of motion (``dynamics.rhs``; the integrator calls their compiled core,
+``dynamics.derivative``, with the contact wrench of ``terrain.wrench``) are integrated with
+SciPy's ``solve_ivp`` (LSODA by default: it switches between a stiff BDF and a non-stiff Adams
+method, which suits a hop that alternates stiff contact and free flight), with error control
+on every state component and event location at:
 
 - contact end / start: zero crossings of the terrain's signed gap (``terrain.gap``);
 - apex: the centre of mass stops rising along the local vertical (gravity's up direction);
