@@ -71,8 +71,8 @@ def test_a_rock_start_hops_to_first_touchdown_through_the_study_worker(tmp_path)
 def test_on_ryugus_equator_the_shooting_planner_lands_closer_than_eq_31_in_the_full_simulation(tmp_path):
     # The same settled start and trial hop, two real rigid-body hops east (take-off, integrated
     # flight in Ryugu's spinning point-mass field, touchdown): eq. 31 overshoots (centrifugal
-    # lift and Coriolis; measured +9.95%), the shooting planner is left with the take-off
-    # model's shortfall (measured -5.38%; docs/control.md).
+    # lift and Coriolis; measured +9.52%), the shooting planner is left with the take-off
+    # model's shortfall (measured -5.49%; docs/control.md).
     text = (f"name: ryugu\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: r\n    analysis: control\n"
             "    terrains: [flat]\n"
             "    set: {gravity.model: point_mass, gravity.body: ryugu, gravity.latitude_deg: 0.0}\n"

@@ -238,6 +238,37 @@ def test_a_shell_co_rotating_with_the_asteroid_keeps_its_attitude_in_the_asteroi
     np.testing.assert_allclose(rhs(0.0, y0, RoverModel(), gravity)[6:10], 0.0, atol=1e-20)
 
 
+@pytest.mark.parametrize("preset", ["flat", "rocks_5_6cm"])
+def test_a_rover_resting_on_bennus_equator_stays_at_rest_in_the_spinning_frame(preset):
+    # Bennu's equator: the centrifugal term takes half of gravity, and the ground turns with
+    # the frame. At rest the springs carry the apparent weight, the shell turns with the frame
+    # (omega = R^T Omega) and its contacts do not slide, so nothing moves; before, the start
+    # was sunk for the full weight and counter-rotated at -Omega (4e-4 rad/s), which friction
+    # dragged into a 3.6e-5 m/s roll within 5 s.
+    from hop_sim import config, scenario
+    from hop_sim.ballistic import effective_acceleration
+    from hop_sim.dynamics import rate_in_frame
+
+    sc = scenario.build(config.load(overrides=["gravity.model=point_mass", "gravity.body=bennu",
+                                               "gravity.latitude_deg=0", f"terrain.preset={preset}",
+                                               ]))
+    sim = sc.simulation
+    y0 = sc.start_state()
+    apparent = effective_acceleration(sim.gravity, y0[0:3])
+    assert -apparent[2] == pytest.approx(0.5 * -sim.gravity.acceleration(y0[0:3])[2], rel=0.02)
+    assert np.abs(rate_in_frame(y0, sim.gravity)).max() < 1e-20
+    _, force, _, _, friction = sim.contact_state(y0)
+    # On rocks the static finish holds the vertical load to its residual (the moments share it).
+    assert force[2] == pytest.approx(-sim.model.mass_kg * apparent[2], rel=1e-6 if preset == "flat" else 1e-5)
+    assert np.abs(friction).max() < 1e-12 * force[2]
+    t, y = sim.trajectory(y0, 5.0)
+    speed = np.linalg.norm(y[3:6], axis=0) + sim.hull_radius_m * np.linalg.norm(rate_in_frame(y, sim.gravity), axis=0)
+    # Flat ground: 4.5e-11 m/s. On rocks the regularised friction of eq. 11 lets the settled
+    # rover creep, as in the paper's uniform field (2.1e-5 m/s at this spot there, 8.8e-6 m/s
+    # here in half the apparent gravity).
+    assert speed.max() < (1e-9 if preset == "flat" else 2e-5)
+
+
 def test_contact_force_and_terrain_frame_moment_enter_as_f_over_m_and_r_transpose_m():
     model = ASYMMETRIC
     q = Rotation.from_rotvec([math.pi / 2, 0.0, 0.0]).as_quat()

@@ -500,6 +500,10 @@ def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
                      f"the spread that the take-off position makes on one terrain.")
     if paper_keys and len(paper_keys) < len(PAPER_TABLE2):
         lines.append(f"- Only {len(paper_keys)} of the paper's six terrains are in this part.")
+    if paper_keys:
+        lines.append("- Where the level of our means comes from: `config/studies/start_pose.yaml` varies how the "
+                     "rover is put down, `config/studies/table2_sensitivity.yaml` the rocks' embedding and the "
+                     "friction regularisation, on these positions; `docs/studies.md` gives what they change.")
     numbers["claims"] = claims
     numbers["runs_ok"] = len(rows)
     return PartReport(numbers, figures, lines)

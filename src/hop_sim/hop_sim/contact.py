@@ -111,7 +111,8 @@ def contact_wrench(
     """Eqs. 8-14 over all ``elements``.
 
     ``v_com`` (m/s) and ``r_com`` (m): the rover's centre-of-mass velocity and position;
-    ``omega_world`` (rad/s): its angular velocity in terrain components (``R(q) @ omega``).
+    ``omega_world`` (rad/s): its angular velocity relative to the terrain, in terrain components
+    (``R(q) @ omega - Omega`` for a frame spinning at ``Omega``, ``omega`` being inertial).
     """
     v_com = np.asarray(v_com, dtype=float)
     omega = np.asarray(omega_world, dtype=float)
@@ -174,11 +175,12 @@ def _accumulate(force, moment, centers, normals, area, depth, v_com, omega, r_co
 
 
 @nb.njit(cache=True, nogil=True)
-def terrain_wrench(y, bV, bF, bC, bN, bO, sliver_tol, rocks, half, cell, nx, reach, order, cell_start, rock_lo,
-                   rock_hi, centers, diameters, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv, rock_f0,
-                   rock_nf, c_l, d_l, u_d, mu, v_eps):
+def terrain_wrench(y, spin, bV, bF, bC, bN, bO, sliver_tol, rocks, half, cell, nx, reach, order, cell_start,
+                   rock_lo, rock_hi, centers, diameters, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv,
+                   rock_f0, rock_nf, c_l, d_l, u_d, mu, v_eps):
     """The contact force and moment about the centre of mass (3,) (3,) on the rover in state
-    ``y`` (13,), hull ``b*`` in body components, from the ground and, with ``rocks``, from the
+    ``y`` (13,) in a frame spinning at ``spin`` (3,), hull ``b*`` in body components, from the
+    ground and, with ``rocks``, from the
     rock field (its grid and per-rock arrays, and the built rocks packed as
     ``overlap.rocks_elements`` reads them): the hull placed, the rocks it may overlap
     (``overlap.candidates``), their elements and the ground's, and eqs. 8-14, in one compiled
@@ -208,7 +210,7 @@ def terrain_wrench(y, bV, bF, bC, bN, bO, sliver_tol, rocks, half, cell, nx, rea
             return force, moment, missing
     omega = np.empty(3)
     for a in range(3):
-        omega[a] = rot[a, 0] * y[10] + rot[a, 1] * y[11] + rot[a, 2] * y[12]
+        omega[a] = rot[a, 0] * y[10] + rot[a, 1] * y[11] + rot[a, 2] * y[12] - spin[a]
     v_com = y[3:6]
     centers_g, area, depth = ground_elements(V, bF, bC, N, O, sliver_tol)
     normals = np.zeros((area.shape[0], 3))

@@ -34,6 +34,8 @@ from .rover import RoverModel
 
 __all__ = [
     "STATE_SIZE",
+    "at_rest",
+    "rate_in_frame",
     "BrakeLaw",
     "WrenchFn",
     "angular_momentum_world",
@@ -140,6 +142,26 @@ def _cross3(a, b):
     out[1] = a[2] * b[0] - a[0] * b[2]
     out[2] = a[0] * b[1] - a[1] * b[0]
     return out
+
+
+def at_rest(y: ArrayLike, gravity: GravityModel) -> NDArray[np.float64]:
+    """``y`` (13,) at rest in the frame: zero velocity, and the shell turning with the frame,
+    ``omega = R(q)^T Omega`` (``omega`` is inertial; zero for a frame that does not spin)."""
+    out = np.array(y, dtype=float)
+    out[3:6] = 0.0
+    out[10:13] = gravity.spin_rad_s @ rotation_matrix(out[6:10])
+    return out
+
+
+def rate_in_frame(y: NDArray[np.float64], gravity: GravityModel) -> NDArray[np.float64]:
+    """The shell's angular velocity relative to the frame, ``omega - R(q)^T Omega``, body
+    components (rad/s): ``y`` of shape (13,) or (13, N)."""
+    y = np.asarray(y, dtype=float)
+    spin = gravity.spin_rad_s
+    if not spin.any():
+        return y[10:13]
+    rot = rotation_matrix(np.moveaxis(y[6:10], 0, -1))
+    return y[10:13] - np.moveaxis(spin @ rot, -1, 0)
 
 
 def angular_momentum_world(y: NDArray[np.float64], model: RoverModel, t: float = 0.0,

@@ -14,9 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .attitude import quat_from_rotvec, rotation_matrix
+from .ballistic import effective_acceleration
 from .config import ConfigError
 from .contact import ContactParams
-from .dynamics import STATE_SIZE
+from .dynamics import STATE_SIZE, at_rest
 from .flywheel import BrakeCommand, FlywheelSet
 from .gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
 from .rover import RoverModel
@@ -116,7 +117,9 @@ class Scenario:
 
     def resting_state(self, x_m: float, y_m: float, yaw_rad: float) -> NDArray[np.float64]:
         """The rover at rest on the ground at (x, y), turned by ``yaw`` about +z, sunk into the
-        elastic layer by its static penetration m g / (c_l A) so the run starts in equilibrium."""
+        elastic layer by its static penetration m g / (c_l A) so the run starts in equilibrium
+        (``g`` the vertical part of gravity less the centrifugal term of a spinning frame,
+        ``ballistic.effective_acceleration``)."""
         sim = self.simulation
         q = quat_from_rotvec([0.0, 0.0, yaw_rad])
         vertices = sim.model.hull_vertices @ rotation_matrix(q).T
@@ -126,12 +129,12 @@ class Scenario:
         probe = 1e-9
         y[2] -= probe
         area = float(sim.terrain.elements(sim.placed_hull(y)).area.sum())
-        g_down = -float(sim.gravity.acceleration(y[0:3])[2])
+        g_down = -float(effective_acceleration(sim.gravity, y[0:3])[2])
         if area > 0.0 and g_down > 0.0:
             y[2] += probe - sim.model.mass_kg * g_down / (sim.contact.c_l * area)
         else:
             y[2] += probe
-        return y
+        return at_rest(y, sim.gravity)
 
     def start_state(self) -> NDArray[np.float64]:
         """The configured start (``start.placement``): ``settled``, resting on flat ground or

@@ -50,7 +50,7 @@ from scipy.integrate import solve_ivp
 
 from .attitude import rotation_matrix
 from .contact import ContactParams, contact_wrench
-from .dynamics import STATE_SIZE, BrakeLaw, derivative, wheel_momentum
+from .dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
 from .flight import FlightUnresolved, FreeFlight, apex_time, clearance_time, first_contact, sample_times
 from .flywheel import BrakeCommand
 from .geometry import ContactElements, ConvexPolyhedron
@@ -62,8 +62,8 @@ _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
 
 class TerrainModel(Protocol):
     def elements(self, hull: ConvexPolyhedron) -> ContactElements: ...
-    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64],
-               params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64], params: ContactParams,
+               spin: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
     def gap(self, vertices: NDArray[np.float64]) -> float: ...
     def top_height_near(self, x_m: float, y_m: float, radius_m: float) -> float: ...
 
@@ -212,7 +212,7 @@ class HopSimulation:
         if len(elements) == 0:
             zero = np.zeros(3)
             return elements, zero, zero, np.zeros(0), np.zeros((0, 3))
-        omega_world = rot @ y[10:13]
+        omega_world = rot @ y[10:13] - self.gravity.spin_rad_s
         force, moment, fn, ft = contact_wrench(elements, y[3:6], omega_world, y[0:3], self.contact)
         return elements, force, moment, fn, ft
 
@@ -236,7 +236,7 @@ class HopSimulation:
             if self.rhs_evaluations > budget:
                 raise SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
                                       f"right-hand-side evaluations by t = {t:.6g} s (stalled)")
-            force, moment = terrain.wrench(hull, y, contact)
+            force, moment = terrain.wrench(hull, y, contact, spin)
             dy = derivative(y, mass, inertia, inertia_inv, gravity.acceleration(y[0:3]), spin, center, force, moment,
                             h_ref + (t - t_ref) * h_rate, h_rate)
             if not np.isfinite(dy).all():
@@ -435,8 +435,10 @@ class HopSimulation:
         raise SimulationError(f"the rover did not come to rest within {max_time_s:g} s")
 
     def _update_calm(self, sol, calm_since: float | None) -> float | None:
-        """Earliest time since which every step of the rover has been below the rest speed."""
-        speed = np.linalg.norm(sol.y[3:6], axis=0) + self.hull_radius_m * np.linalg.norm(sol.y[10:13], axis=0)
+        """Earliest time since which every step of the rover has been below the rest speed (its
+        centre-of-mass speed plus its rim speed, both relative to the frame)."""
+        speed = (np.linalg.norm(sol.y[3:6], axis=0)
+                 + self.hull_radius_m * np.linalg.norm(rate_in_frame(sol.y, self.gravity), axis=0))
         fast = np.flatnonzero(speed >= self.hop.settle_speed_m_s)
         if len(fast) == 0:
             return float(sol.t[0]) if calm_since is None else calm_since

@@ -79,7 +79,8 @@ from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
 from .attitude import quat_from_rotvec, rotation_matrix
-from .dynamics import STATE_SIZE
+from .ballistic import effective_acceleration
+from .dynamics import STATE_SIZE, at_rest
 from .contact import ContactParams, terrain_wrench
 from .geometry import GROUND_SLIVER_TOL, ContactElements, ConvexPolyhedron, ground_contact_elements
 from .overlap import (candidates, gram_matches, near_rocks, overlap_vertices, rocks_elements, terrain_gap,
@@ -90,6 +91,7 @@ if TYPE_CHECKING:
 
 GROUND_ID = -1
 
+_NO_SPIN = np.zeros(3)
 # The rock-field arguments of `contact.terrain_wrench` for the ground alone.
 _NO_FIELD = (False, 0.0, 1.0, 1, 0.0, np.zeros(0, dtype=np.int64), np.zeros(2, dtype=np.int64), np.zeros((0, 3)),
              np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
@@ -97,9 +99,10 @@ _NO_PACK = (np.zeros((0, 3)), *(np.zeros(0, dtype=np.int64) for _ in range(3)), 
             *(np.zeros(0, dtype=np.int64) for _ in range(4)))
 
 
-def _wrench(hull: ConvexPolyhedron, state: NDArray[np.float64], field: tuple, pack: tuple, params: ContactParams):
+def _wrench(hull: ConvexPolyhedron, state: NDArray[np.float64], spin: NDArray[np.float64], field: tuple,
+            pack: tuple, params: ContactParams):
     h = hull
-    return terrain_wrench(state, h._vertices, h._face_index, h._face_count, h._normals, h._offsets,
+    return terrain_wrench(state, spin, h._vertices, h._face_index, h._face_count, h._normals, h._offsets,
                           GROUND_SLIVER_TOL, *field, *pack, params.c_l, params.damping_n_s_m3,
                           params.damping_depth_m, params.friction_mu, params.v_eps_m_s)
 
@@ -114,12 +117,13 @@ class FlatTerrain:
     def elements(self, hull: ConvexPolyhedron) -> ContactElements:
         return ground_contact_elements(hull, GROUND_ID)
 
-    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64],
-               params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64], params: ContactParams,
+               spin: NDArray[np.float64] = _NO_SPIN) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The contact force and moment about the centre of mass on the rover in ``state``
-        (13,), ``hull`` in body components: ``contact_wrench`` of ``elements`` of the placed
-        hull, in one compiled call (``contact.terrain_wrench``)."""
-        force, moment, _ = _wrench(hull, state, _NO_FIELD, _NO_PACK, params)
+        (13,) in a frame spinning at ``spin`` (rad/s), ``hull`` in body components:
+        ``contact_wrench`` of ``elements`` of the placed hull, in one compiled call
+        (``contact.terrain_wrench``)."""
+        force, moment, _ = _wrench(hull, state, spin, _NO_FIELD, _NO_PACK, params)
         return force, moment
 
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
@@ -556,14 +560,15 @@ class RockTerrain:
                                                 ids, *self._packed(ids)))
         return ContactElements.concatenate([p for p in (ground, rocks) if len(p)])
 
-    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64],
-               params: ContactParams) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64], params: ContactParams,
+               spin: NDArray[np.float64] = _NO_SPIN) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The contact force and moment about the centre of mass on the rover in ``state``
-        (13,), ``hull`` in body components: ``contact_wrench`` of ``elements`` of the placed
-        hull, the integrator's question, in one compiled call (``contact.terrain_wrench``)."""
-        force, moment, missing = _wrench(hull, state, self._field, self._pack, params)
+        (13,) in a frame spinning at ``spin`` (rad/s), ``hull`` in body components:
+        ``contact_wrench`` of ``elements`` of the placed hull, the integrator's question, in one
+        compiled call (``contact.terrain_wrench``)."""
+        force, moment, missing = _wrench(hull, state, spin, self._field, self._pack, params)
         if len(missing):
-            force, moment, _ = _wrench(hull, state, self._field, self._packed(missing), params)
+            force, moment, _ = _wrench(hull, state, spin, self._field, self._packed(missing), params)
         return force, moment
 
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
@@ -802,7 +807,8 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
        take minutes: eq. 9 scales the damping with the depth, here a fraction of a
        millimetre, and barely damps the small bounce left on the rocks.)
 
-    The state returned has zero velocity and body rate. Friction holds the rover there (its
+    The state returned is at rest in the frame (``dynamics.at_rest``: zero velocity, the shell
+    turning with a spinning frame). Friction holds the rover there (its
     tangential load is below ``mu`` times the normal load); the regularised friction of
     eq. 11 does not hold it quite still but lets it creep at ``v_eps F_t / (2 mu F_n)``.
 
@@ -817,13 +823,11 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
         if tipped is not None:
             static = _static_pose(sim, tipped)
             if static is not tipped and _held_by_friction(sim, static):
-                return static
+                return at_rest(static, sim.gravity)
             # Released where the quasi-static path ended, on the supports it found.
-            state = tipped
-    rest = sim.settle(state, max_time_s)
-    rest[3:6] = 0.0
-    rest[10:13] = 0.0
-    return _static_pose(sim, rest)
+            state = at_rest(tipped, sim.gravity)
+    rest = at_rest(sim.settle(state, max_time_s), sim.gravity)
+    return at_rest(_static_pose(sim, rest), sim.gravity)
 
 
 def placed_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float = 0.0,
@@ -867,8 +871,8 @@ def placed_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float 
         state[2] -= gap - clearance_m
     if pressed and clearance_m == 0.0:
         loaded = _pressed(sim, state)
-        return state if loaded is None else loaded
-    return state
+        state = state if loaded is None else loaded
+    return at_rest(state, sim.gravity)
 
 
 def _held_by_friction(sim, state: NDArray[np.float64]) -> bool:
@@ -1005,7 +1009,7 @@ def _static_pose(sim, rest: NDArray[np.float64]) -> NDArray[np.float64]:
     friction) to where the spring forces of the elements (eq. 8; with no motion, damping and
     friction vanish) balance the weight and exert no tilting moment. ``rest`` itself if that
     pose is not found nearby or no longer touches the terrain."""
-    weight = sim.model.mass_kg * float(sim.gravity.acceleration(rest[0:3])[2])
+    weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, rest[0:3])[2])
     scale = abs(weight)
     rot = Rotation.from_quat(rest[6:10])
 
@@ -1039,7 +1043,7 @@ def _pressed(sim, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """``state`` moved along z, attitude held, to where the vertical load of the springs
     (eq. 8) carries the weight (it grows with the depth); ``None`` if no such height is found
     within 2^60 nm of it."""
-    weight = sim.model.mass_kg * float(sim.gravity.acceleration(state[0:3])[2])
+    weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, state[0:3])[2])
 
     def lift(dz):
         moved = state.copy()
