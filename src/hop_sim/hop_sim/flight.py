@@ -2,7 +2,8 @@
 
 When it applies
 ---------------
-Uniform gravity ``g`` in a frame that does not spin (``gravity.UniformGravity``), no contact,
+Uniform gravity ``g`` in a frame that does not spin (``gravity.UniformGravity``; point-mass
+gravity, possibly spinning, below: ``PointMassFlight``), no contact,
 isotropic inertia ``I = I0 1`` (the homogeneous cube's), and wheel speeds constant relative
 to the shell (the brake piece in force accelerates nothing: before the brake, after its
 release or lock-up). Then ``h_f = I_f omega_f`` is constant in body axes and the equations
@@ -72,25 +73,85 @@ apex, so the first sign change on any grid is its only root.
 The time series of a flight is sampled (``sample_times``) so that linear interpolation
 between samples stays within ``SAMPLE_TOL_M`` of every hull point; events and the final
 state come from the closed form, not from the samples.
+
+Point-mass gravity (``PointMassFlight``)
+----------------------------------------
+In ``gravity.PointMassGravity``, in a frame spinning at ``Omega`` about ``c``, with the same
+rover (isotropic, wheels not accelerating), the rotation is still torque-free (gravity
+torque is neglected): ``omega``, the shell's inertial rate in body components, obeys the
+same ``I0 w' = I0 (n x w)`` whatever the frame, so ``w(t) = exp(t [n]x) w0`` as above, and
+the *inertial* attitude is ``R0 exp(t [w0 + n]x) exp(-t [n]x)``. Convention: the inertial
+frame is the one that coincides with the spinning frame at the flight's start ``t0``; it
+sees the spinning frame turned by ``exp(tau [Omega]x)`` at ``tau = t - t0``, so the
+attitude in the spinning frame (what ``y[6:10]`` holds) is
+
+    R(tau) = exp(-tau [Omega]x) R0 exp(tau [w0 + n]x) exp(-tau [n]x)
+    q(tau) = q(-tau Omega) (x) q0 (x) q(tau (w0 + n)) (x) q(-tau n)
+
+Check against ``dynamics.rhs``: with ``E = exp(-tau [Omega]x)`` and ``R = E R_i``,
+``R^T R' = -R_i^T [Omega]x R_i + R_i^T R_i' = [w - R_i^T Omega]x``, and ``R^T Omega =
+R_i^T E^T Omega = R_i^T Omega``: that is ``[omega_rel]x``, ``omega_rel = omega - R^T Omega``,
+the rate ``dynamics.rhs`` turns the quaternion with. ``tests/test_flight.py`` checks it in
+Ryugu's field against DOP853 at rtol 1e-13.
+
+The centre of mass has no closed form: its 6-D equation (``ballistic._rhs``, eq. 1 without
+contact) is integrated by DOP853 at rtol 1e-12 with dense output, a step at a time as the
+event search asks for later times (a few hundred evaluations for a flight of minutes). The
+search and the sampling take the same bounds, now from the integrated path. Over the span
+integrated so far, on a grid of spacing ``h`` (8 points per DOP853 step), the centre of
+mass' speed, distance from ``c`` and so on are known at the grid points; between them
+they move by at most ``S h`` (speed bound ``S``) or ``A h`` (acceleration bound ``A``), where
+
+    A = GM / d_min^2 + |Omega|^2 d_max + 2 |Omega| S
+
+(gravity at the smallest distance from ``c``, centrifugal, Coriolis), with ``d_min, d_max``
+the grid's extremes widened by ``S h``. ``S`` must satisfy ``S > max_grid |v| + A(S) h``:
+found by iteration and checked, strictly, after a 1 % margin (by continuity, the speed can
+then never reach ``S``); where that fails the flight is left to the integrator. From them,
+over a piece ``[a, b]``: the centre of mass' speed is at most ``(|v(a)| + |v(b)| + A (b -
+a)) / 2`` (and ``S``); its height at least ``min(z(a), z(b)) - max(a_z, 0) (b - a)^2 / 8``,
+``a_z`` a bound from above on its vertical acceleration (``_bounds``; negative, so the
+bound is the ends' minimum as in uniform gravity, where gravity beats the vertical parts of
+the centrifugal and Coriolis terms: at the poles, where those vanish, and at Ryugu's and
+Bennu's equators); its horizontal path
+sags by at most ``A_xy (b - a)^2 / 8`` from the chord. A hull point adds the rotation relative
+to the frame, ``|w - R^T Omega| <= |w| + |Omega|``: speed ``(|w| + |Omega|) rho`` and
+acceleration ``rho ((|w| + |Omega|)^2 + |n x w|)`` (centripetal, Coriolis-like cross term,
+nutation). These bounds hold for the integrated path, whose own error is ~1e-11 m over a
+flight of minutes: a contact shallower than that is as uncertain here as in the integrator.
+
+The apex is the first time ``v . up`` turns non-positive, ``up = -g(r) / |g(r)|`` as in
+``simulate.up_direction`` (the radial direction from ``c``, not the effective gravity's):
+its sign change is found on the grid of each step and refined by ``brentq`` on the dense
+output. The search stops at the flight's *horizon*, the end of the first DOP853 step at
+which the centre of mass is two hull radii under ``z = 0`` (``PointMassFlight.reach``):
+the point mass sits under the terrain (``R`` metres down, the 1/r^2 singularity with it), so
+the path is not followed further down. ``first_contact`` that finds no touchdown before the
+horizon, when asked for a later end, raises ``FlightUnresolved`` (the integrator takes the
+flight; on a terrain based on the plane ``z = 0``, which every terrain here is, the gap at
+the horizon is negative, so this does not happen), and ``clearance_time`` looks no further.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
 from .attitude import quat_from_rotvec, rotation_matrix
+from .ballistic import _rhs as _com_rhs
 from .dynamics import STATE_SIZE, BrakeLaw, wheel_momentum
-from .gravity import GravityModel, UniformGravity
+from .gravity import GravityModel, PointMassGravity, UniformGravity
 from .rover import RoverModel
 from .terrain import FlatTerrain
 
 __all__ = ["CONTACT_TOL_M", "MAX_GAP_EVALUATIONS", "SAMPLE_TOL_M", "FlightGrazes", "FlightStartsInContact",
-           "FlightUnresolved", "FreeFlight",
+           "FlightUnresolved", "FreeFlight", "PointMassFlight",
            "apex_time", "clearance_time", "first_contact", "sample_times"]
 
 CONTACT_TOL_M = 1e-13
@@ -103,6 +164,18 @@ SAMPLE_TOL_M = 1e-4
 _ISOTROPY_RTOL = 1e-12
 # A piece shorter than this many ulps of its end time cannot be split further.
 _ULPS = 4.0
+
+# Point-mass flights: the centre of mass' integration (DOP853) and the horizon (see
+# PointMassFlight.reach). DOP853's own error over a 300 s Ryugu flight at these tolerances
+# is ~1e-11 m (tests/test_flight.py).
+_COM_RTOL = 1e-12
+_COM_ATOL = np.array([1e-14] * 3 + [1e-16] * 3)
+_COM_MAX_SPAN_S = 1e9
+_COM_MAX_STEPS = 100_000
+# Points per DOP853 step on which the bounds and the apex are evaluated.
+_COM_SUBSAMPLES = 8
+# The horizon: the centre of mass this many hull radii below z = 0, the whole hull under it.
+_FLOOR_RADII = 2.0
 
 MAX_GAP_EVALUATIONS = 2_000
 """Gap evaluations after which ``first_contact`` gives a flight up (``FlightGrazes``), about
@@ -151,6 +224,28 @@ def _rotation_about(rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
                      [k * x * z - s * y, k * y * z + s * x, c + k * z * z]])
 
 
+def _torque_free(q0: NDArray[np.float64], w0: NDArray[np.float64], n: NDArray[np.float64],
+                 tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The torque-free rotation ``tau`` seconds from ``(q0, w0)``: the inertial attitude
+    quaternions (4, len(tau)) ``q0 (x) q(tau (w0 + n)) (x) q(-tau n)`` and the body rates
+    (3, len(tau)) ``exp(tau [n]x) w0``."""
+    spin = quat_from_rotvec(tau[:, None] * (w0 + n))
+    unspin = quat_from_rotvec(-tau[:, None] * n)
+    q = _quat_mul(_quat_mul(q0, spin), unspin).T
+    rate = float(np.linalg.norm(n))
+    if rate == 0.0:
+        w = np.broadcast_to(w0[:, None], (3, len(tau)))
+    else:
+        # Rodrigues: w0 turned about n by |n| tau.
+        axis = n / rate
+        along = axis * (axis @ w0)
+        across = w0 - along
+        angle = rate * tau
+        w = (along[:, None] + np.cos(angle) * across[:, None]
+             + np.sin(angle) * np.cross(axis, across)[:, None])
+    return q, w
+
+
 @dataclass(frozen=True, eq=False)
 class FreeFlight:
     """The closed-form flight from state ``y0`` (13,) at time ``t0_s``.
@@ -168,14 +263,15 @@ class FreeFlight:
 
     @classmethod
     def start(cls, t0_s: float, y0: ArrayLike, model: RoverModel, gravity: GravityModel,
-              brake: BrakeLaw | None) -> FreeFlight | None:
+              brake: BrakeLaw | None) -> FreeFlight | PointMassFlight | None:
         """The flight from ``y0`` at ``t0_s``, or ``None`` where the closed form does not hold
-        (gravity not uniform, inertia not isotropic, wheels accelerating at ``t0_s``).
+        (gravity neither uniform nor a point mass, inertia not isotropic, wheels accelerating
+        at ``t0_s``). In point-mass gravity it is a ``PointMassFlight``.
 
         ``brake`` is the smooth piece of the law in force (``BrakeCommand.phase``): the flight
         holds up to that piece's end, which the caller does not step past.
         """
-        if not isinstance(gravity, UniformGravity):
+        if not isinstance(gravity, (UniformGravity, PointMassGravity)):
             return None
         i0 = float(np.trace(model.inertia)) / 3.0
         if np.abs(model.inertia - i0 * np.eye(3)).max() > _ISOTROPY_RTOL * i0:
@@ -185,6 +281,9 @@ class FreeFlight:
             return None
         y = np.array(y0, dtype=float)
         y[6:10] /= np.linalg.norm(y[6:10])
+        if isinstance(gravity, PointMassGravity):
+            radius = float(np.linalg.norm(model.hull_vertices, axis=1).max())
+            return PointMassFlight(float(t0_s), y, gravity, h_f / i0, radius)
         return cls(float(t0_s), y, np.array(gravity.vector_m_s2, dtype=float), h_f / i0)
 
     # --- the state -------------------------------------------------------------------------
@@ -199,20 +298,7 @@ class FreeFlight:
         out = np.empty((STATE_SIZE, len(tau)))
         out[0:3] = r0[:, None] + v0[:, None] * tau + 0.5 * g[:, None] * tau * tau
         out[3:6] = v0[:, None] + g[:, None] * tau
-        spin = quat_from_rotvec(tau[:, None] * (w0 + n))
-        unspin = quat_from_rotvec(-tau[:, None] * n)
-        out[6:10] = _quat_mul(_quat_mul(q0, spin), unspin).T
-        rate = float(np.linalg.norm(n))
-        if rate == 0.0:
-            out[10:13] = w0[:, None]
-        else:
-            # Rodrigues: w0 turned about n by |n| tau.
-            axis = n / rate
-            along = axis * (axis @ w0)
-            across = w0 - along
-            angle = rate * tau
-            out[10:13] = (along[:, None] + np.cos(angle) * across[:, None]
-                          + np.sin(angle) * np.cross(axis, across)[:, None])
+        out[6:10], out[10:13] = _torque_free(q0, w0, n, tau)
         return out
 
     def com(self, tau: float) -> NDArray[np.float64]:
@@ -258,10 +344,269 @@ class FreeFlight:
             candidates.append(-vz / gz)
         return min(z0 + vz * s + 0.5 * gz * s * s for s in candidates)
 
+    def horizontal_accel_bound(self) -> float:
+        """Upper bound (m/s^2) of the centre of mass' horizontal acceleration: ``|g_xy|``."""
+        return float(np.linalg.norm(self.gravity_m_s2[0:2]))
 
-def apex_time(flight: FreeFlight) -> float | None:
+    def reach(self, tau_end: float) -> float:
+        """How far (s into the flight) the event search may look when asked for ``tau_end``:
+        all of it (the parabola is known everywhere)."""
+        return tau_end
+
+
+class PointMassFlight:
+    """The flight from state ``y0`` (13,) at ``t0_s`` in point-mass gravity, possibly in a
+    spinning frame (module docstring, "Point-mass gravity"): the rotation in closed form, the
+    centre of mass integrated (DOP853, dense output, extended step by step as it is asked for
+    later times). The same methods as ``FreeFlight``; build it with ``FreeFlight.start``.
+
+    ``com_evaluations`` counts the evaluations of the 6-D centre-of-mass right-hand side.
+    """
+
+    def __init__(self, t0_s: float, y0: NDArray[np.float64], gravity: PointMassGravity,
+                 nutation_rad_s: NDArray[np.float64], hull_radius_m: float) -> None:
+        self.t0_s = t0_s
+        self.y0 = y0
+        self.gravity = gravity
+        self.nutation_rad_s = nutation_rad_s
+        self.hull_radius_m = hull_radius_m
+        self.spin_rad_s = np.array(gravity.spin_rad_s, dtype=float)
+        self.floor_m = -_FLOOR_RADII * hull_radius_m
+        self.com_evaluations = 0
+        com_rhs = _com_rhs(gravity)
+
+        def fun(t, s):
+            self.com_evaluations += 1
+            return com_rhs(t, s)
+        self._solver = DOP853(fun, 0.0, np.array(y0[0:6], dtype=float), _COM_MAX_SPAN_S,
+                              rtol=_COM_RTOL, atol=_COM_ATOL)
+        self._ends: list[float] = [0.0]  # step k covers [_ends[k], _ends[k + 1]]
+        self._pieces: list = []  # the steps' dense outputs
+        self._horizon: float | None = None
+        self._cache: dict[float, NDArray[np.float64]] = {}
+        self._bounds_key = -1
+        self._bounds_value: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+
+    # --- the centre of mass, integrated --------------------------------------------------------
+    def _step(self) -> None:
+        if len(self._pieces) >= _COM_MAX_STEPS or self._solver.status != "running":
+            raise FlightUnresolved(f"flight from t = {self.t0_s:.9g} s: the centre of mass' integration "
+                                   f"stopped after {len(self._pieces)} steps ({self._solver.status})")
+        message = self._solver.step()
+        if self._solver.status == "failed":
+            raise FlightUnresolved(f"flight from t = {self.t0_s:.9g} s: centre of mass: {message}")
+        self._pieces.append(self._solver.dense_output())
+        self._ends.append(float(self._solver.t))
+        if self._horizon is None and self._solver.y[2] < self.floor_m:
+            self._horizon = float(self._solver.t)
+
+    def _extend(self, tau: float, stop_at_horizon: bool = False) -> None:
+        while not self._pieces or self._ends[-1] < tau:
+            if stop_at_horizon and self._horizon is not None:
+                return
+            self._step()
+
+    def reach(self, tau_end: float) -> float:
+        """How far (s into the flight) the event search may look when asked for ``tau_end``:
+        up to ``tau_end`` or the horizon, the end of the first step at which the centre of mass
+        is below ``floor_m`` (two hull radii under z = 0), whichever comes first. The
+        centre of mass is integrated that far."""
+        self._extend(tau_end, stop_at_horizon=True)
+        return tau_end if self._horizon is None else min(tau_end, self._horizon)
+
+    def _com6(self, tau: float) -> NDArray[np.float64]:
+        """Centre of mass and its velocity (6,) ``tau`` seconds into the flight."""
+        cached = self._cache.get(tau)
+        if cached is not None:
+            return cached
+        if tau == 0.0:
+            out = np.array(self.y0[0:6], dtype=float)
+        else:
+            self._extend(tau)
+            k = min(max(bisect.bisect_right(self._ends, tau) - 1, 0), len(self._pieces) - 1)
+            out = self._pieces[k](tau)
+        self._cache[tau] = out
+        return out
+
+    def _com6_many(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Centre of mass and its velocity (6, len(tau))."""
+        if len(tau) == 0:
+            return np.empty((6, 0))
+        self._extend(float(np.max(tau)))
+        index = np.clip(np.searchsorted(self._ends, tau, side="right") - 1, 0, len(self._pieces) - 1)
+        out = np.empty((6, len(tau)))
+        for k in np.unique(index):
+            mask = index == k
+            out[:, mask] = self._pieces[k](tau[mask])
+        out[:, tau == 0.0] = self.y0[0:6, None]
+        return out
+
+    # --- the state -------------------------------------------------------------------------
+    def state(self, t: ArrayLike) -> NDArray[np.float64]:
+        """States (13, len(t)) at times ``t`` (s, the clock of ``t0_s``)."""
+        return self._at(np.atleast_1d(np.asarray(t, dtype=float)) - self.t0_s)
+
+    def _at(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
+        """States (13, len(tau)) at ``tau`` seconds into the flight."""
+        out = np.empty((STATE_SIZE, len(tau)))
+        out[0:6] = self._com6_many(tau)
+        q_inertial, out[10:13] = _torque_free(self.y0[6:10], self.y0[10:13], self.nutation_rad_s, tau)
+        # The frame turns by tau Omega from the flight's start: the attitude seen from it
+        # is exp(-tau [Omega]x) R_inertial.
+        out[6:10] = _quat_mul(quat_from_rotvec(-tau[:, None] * self.spin_rad_s), q_inertial.T).T
+        return out
+
+    def com(self, tau: float) -> NDArray[np.float64]:
+        """Centre of mass (3,) ``tau`` seconds into the flight."""
+        return self._com6(tau)[0:3].copy()
+
+    def vertices(self, tau: float, hull_vertices: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The hull's vertices (N, 3) in the terrain frame ``tau`` seconds into the flight:
+        attitude ``exp(-tau [Omega]x) R0 exp(tau [w0 + n]x) exp(-tau [n]x)``."""
+        w0, n = self.y0[10:13], self.nutation_rad_s
+        rot = (_rotation_about(-tau * self.spin_rad_s) @ rotation_matrix(self.y0[6:10])
+               @ _rotation_about(tau * (w0 + n)) @ _rotation_about(-tau * n))
+        return hull_vertices @ rot.T + self.com(tau)
+
+    # --- bounds on the motion ----------------------------------------------------------------
+    @property
+    def body_rate_rad_s(self) -> float:
+        """``|w|`` (inertial), constant in flight (w only turns about n)."""
+        return float(np.linalg.norm(self.y0[10:13]))
+
+    @property
+    def bound(self) -> bool:
+        """Whether the centre of mass is on a bound (elliptic) orbit about the point mass:
+        inertial energy ``|v + Omega x (r - c)|^2 / 2 - GM / |r - c|`` below zero. Otherwise
+        it escapes and, once receding, recedes for ever."""
+        d = self.y0[0:3] - np.asarray(self.gravity.center_m, dtype=float)
+        inertial = self.y0[3:6] + np.cross(self.spin_rad_s, d)
+        return 0.5 * float(inertial @ inertial) < self.gravity.gm_m3_s2 / float(np.linalg.norm(d))
+
+    @property
+    def relative_rate_bound_rad_s(self) -> float:
+        """Upper bound of the shell's rate relative to the frame, ``|w - R^T Omega|``."""
+        return self.body_rate_rad_s + float(np.linalg.norm(self.spin_rad_s))
+
+    def _bounds(self) -> tuple[float, float, float, float]:
+        """``(S, A, A_xy, a_z)`` over the integrated span: bounds of the centre of mass' speed,
+        acceleration, horizontal acceleration and (from above) vertical acceleration, from
+        its values on a grid of spacing ``h`` and the a-priori estimates (module docstring)."""
+        if self._bounds_key == len(self._pieces):
+            return self._bounds_value
+        ends = self._ends
+        grid = np.concatenate([np.linspace(a, b, _COM_SUBSAMPLES + 1)[:-1] for a, b in zip(ends[:-1], ends[1:])]
+                              + [np.array([ends[-1]])])
+        h = float(np.diff(grid).max()) if len(grid) > 1 else 0.0
+        s = self._com6_many(grid)
+        d = s[0:3] - np.asarray(self.gravity.center_m, dtype=float)[:, None]
+        dist = np.linalg.norm(d, axis=0)
+        speed_s, far_s, near_s = (float(np.linalg.norm(s[3:6], axis=0).max()), float(dist.max()),
+                                  float(dist.min()))
+        across_s, up_s = float(np.hypot(d[0], d[1]).max()), float(d[2].min())
+        gm = self.gravity.gm_m3_s2
+        wx, wy, wz = self.spin_rad_s.tolist()
+        spin, spin_xy = math.sqrt(wx * wx + wy * wy + wz * wz), math.hypot(wx, wy)
+
+        def accel(speed: float) -> float:
+            near = near_s - speed * h
+            if near <= 0.0:
+                return math.inf
+            return gm / (near * near) + spin * spin * (far_s + speed * h) + 2.0 * spin * speed
+
+        bound = speed_s
+        for _ in range(100):
+            grown = speed_s + accel(bound) * h
+            if grown <= bound:
+                break
+            bound = grown
+        bound = 1.01 * bound + 1e-12
+        a_max = accel(bound)
+        if not (math.isfinite(a_max) and speed_s + a_max * h < bound):
+            raise FlightUnresolved(f"flight from t = {self.t0_s:.9g} s: no speed bound for the centre of mass "
+                                   f"over {ends[-1]:.6g} s")
+        near, far = near_s - bound * h, far_s + bound * h
+        across, up = across_s + bound * h, up_s - bound * h
+        a_xy = gm * across / near ** 3 + spin * spin * far + 2.0 * spin * bound
+        # -GM d_z / |d|^3 + (|Omega_xy|^2 d_z - (Omega_xy . d_xy) Omega_z) - 2 (Omega x v)_z
+        gravity_z = -gm * up / far ** 3 if up > 0.0 else -gm * up / near ** 3
+        a_z = gravity_z + spin_xy * (spin_xy + abs(wz)) * far + 2.0 * spin_xy * bound
+        self._bounds_key = len(self._pieces)
+        self._bounds_value = (bound, a_max, a_xy, a_z)
+        return self._bounds_value
+
+    def point_speed_bound(self, tau_a: float, tau_b: float, radius_m: float) -> float:
+        """Upper bound (m/s) of the speed (relative to the frame) of any point within
+        ``radius_m`` of the centre of mass over ``[tau_a, tau_b]``: the centre of mass' speed
+        is within ``A (b - a) / 2`` of the mean of its ends' (and below ``S``)."""
+        speed, a_max, _, _ = self._bounds()
+        ends = (float(np.linalg.norm(self._com6(tau_a)[3:6])) + float(np.linalg.norm(self._com6(tau_b)[3:6])))
+        return min(speed, 0.5 * (ends + a_max * (tau_b - tau_a))) + self.relative_rate_bound_rad_s * radius_m
+
+    def point_accel_bound(self, radius_m: float) -> float:
+        """Upper bound (m/s^2) of the acceleration (relative to the frame) of any point within
+        ``radius_m`` of the centre of mass: ``A + radius ((|w| + |Omega|)^2 + |n x w|)``."""
+        _, a_max, _, _ = self._bounds()
+        w0, n = self.y0[10:13], self.nutation_rad_s
+        return a_max + radius_m * (self.relative_rate_bound_rad_s ** 2 + float(np.linalg.norm(np.cross(n, w0))))
+
+    def lowest_com_height(self, tau_a: float, tau_b: float) -> float:
+        """Lowest centre-of-mass z (m) over ``[tau_a, tau_b]``: the lower end's, minus
+        ``max(a_z, 0) (b - a)^2 / 8`` (none where the vertical acceleration is downward)."""
+        _, _, _, a_z = self._bounds()
+        width = tau_b - tau_a
+        return (min(float(self._com6(tau_a)[2]), float(self._com6(tau_b)[2]))
+                - max(a_z, 0.0) * width * width / 8.0)
+
+    def horizontal_accel_bound(self) -> float:
+        """Upper bound (m/s^2) of the centre of mass' horizontal acceleration."""
+        return self._bounds()[2]
+
+    def apex_time(self) -> float | None:
+        """The first time the centre of mass stops rising along the local vertical (against
+        gravity at r, as ``simulate.up_direction``), if it rises at the start; ``None``
+        otherwise, or if it does not stop before the horizon. The distance from ``c`` is the
+        same in the inertial frame, where the orbit is a conic: an escaping centre of mass
+        that recedes never stops, and a bound one stops within half an orbit."""
+        center = np.asarray(self.gravity.center_m, dtype=float)
+
+        def rise(piece, tau):
+            s = piece(tau)
+            d = s[0:3] - (center if np.ndim(tau) == 0 else center[:, None])
+            return (s[3:6] * d).sum(axis=0) / np.linalg.norm(d, axis=0)
+
+        v0, d0 = self.y0[3:6], self.y0[0:3] - center
+        if float(v0 @ d0) <= 0.0 or not self.bound:
+            return None
+        k = 0
+        try:
+            while True:
+                while k >= len(self._pieces):
+                    if self._horizon is not None:
+                        return None
+                    self._step()
+                piece = self._pieces[k]
+                grid = np.linspace(self._ends[k], self._ends[k + 1], _COM_SUBSAMPLES + 1)
+                values = rise(piece, grid)
+                if k == 0:
+                    values[0] = float(v0 @ d0)
+                down = np.flatnonzero(values <= 0.0)
+                if len(down):
+                    j = int(down[0])
+                    root = brentq(lambda tau: float(rise(piece, tau)), grid[j - 1], grid[j], xtol=1e-15,
+                                  rtol=4 * np.finfo(float).eps)
+                    return self.t0_s + root
+                k += 1
+        except FlightUnresolved:
+            # first_contact gives the flight up too, unless the apex is past its end anyway.
+            return None
+
+
+def apex_time(flight: FreeFlight | PointMassFlight) -> float | None:
     """The time the centre of mass stops rising along the local vertical (against ``g``),
     if it is rising at the flight's start; ``None`` otherwise."""
+    if isinstance(flight, PointMassFlight):
+        return flight.apex_time()
     g = flight.gravity_m_s2
     g_norm = float(np.linalg.norm(g))
     if g_norm == 0.0:
@@ -270,20 +615,30 @@ def apex_time(flight: FreeFlight) -> float | None:
     return flight.t0_s + rise / g_norm if rise > 0.0 else None
 
 
-def sample_times(flight: FreeFlight, t_end: float, radius_m: float) -> NDArray[np.float64]:
+def sample_times(flight: FreeFlight | PointMassFlight, t_end: float, radius_m: float) -> NDArray[np.float64]:
     """Times from the flight's start to ``t_end``, both included, evenly spaced so that a hull
     point strays at most ``SAMPLE_TOL_M`` from the chord between samples (``accel dt^2 / 8``)."""
     span = t_end - flight.t0_s
+    if isinstance(flight, PointMassFlight):
+        flight.reach(span)  # the bounds cover what is integrated
     accel = flight.point_accel_bound(radius_m)
     step = math.sqrt(8.0 * SAMPLE_TOL_M / accel) if accel > 0.0 else math.inf
     count = max(1, math.ceil(span / step)) if span > 0.0 else 1
     return flight.t0_s + np.linspace(0.0, span, count + 1)
 
 
-def clearance_time(flight: FreeFlight, terrain, radius_m: float, t_end: float) -> float | None:
+def clearance_time(flight: FreeFlight | PointMassFlight, terrain, radius_m: float, t_end: float) -> float | None:
     """First upward crossing, before ``t_end``, of ``z - radius - terrain.top_height_near(x, y,
     radius)``: from then on no hull point can touch the terrain before the apex. ``None`` if
-    it does not cross on the flight's sample grid."""
+    it does not cross on the flight's sample grid (in point-mass gravity, up to the flight's
+    horizon, ``PointMassFlight.reach``)."""
+    if isinstance(flight, PointMassFlight):
+        try:
+            t_end = flight.t0_s + flight.reach(t_end - flight.t0_s)
+            flight.point_accel_bound(radius_m)
+        except FlightUnresolved:
+            return None  # and first_contact gives the flight up too
+
     def clearance(tau: float) -> float:
         r = flight.com(tau)
         return float(r[2] - radius_m - terrain.top_height_near(r[0], r[1], radius_m))
@@ -299,7 +654,7 @@ def clearance_time(flight: FreeFlight, terrain, radius_m: float, t_end: float) -
     return None
 
 
-def first_contact(flight: FreeFlight, terrain, hull_vertices: NDArray[np.float64], t_end: float,
+def first_contact(flight: FreeFlight | PointMassFlight, terrain, hull_vertices: NDArray[np.float64], t_end: float,
                   tol_m: float = CONTACT_TOL_M) -> float | None:
     """The first time in ``(t0, t_end]`` the terrain's gap of the flying hull turns negative
     (the module docstring gives the rule and its guarantee), or ``None``. ``terrain`` answers
@@ -311,10 +666,14 @@ def first_contact(flight: FreeFlight, terrain, hull_vertices: NDArray[np.float64
     ``MAX_GAP_EVALUATIONS`` evaluations of the gap.
     """
     radius = float(np.linalg.norm(hull_vertices, axis=1).max())
+    # A point-mass flight is integrated (and bounded) only up to its horizon: no touchdown
+    # before it is an unresolved flight, not a flight without touchdown.
+    tau_asked = t_end - flight.t0_s
+    tau_end = flight.reach(tau_asked)
     # Only the ground's gap (the lowest vertex height) is known to be a minimum of smooth
     # functions; for other terrains the curvature bound does not hold.
     accel = flight.point_accel_bound(radius) if isinstance(terrain, FlatTerrain) else math.inf
-    horizontal_g = float(np.linalg.norm(flight.gravity_m_s2[0:2]))
+    horizontal_g = flight.horizontal_accel_bound()
     gaps: dict[float, float] = {}
 
     def gap(tau: float) -> float:
@@ -333,7 +692,6 @@ def first_contact(flight: FreeFlight, terrain, hull_vertices: NDArray[np.float64
         reach = radius + 0.5 * math.hypot(*(end - start)) + horizontal_g * (b - a) ** 2 / 8.0
         return flight.lowest_com_height(a, b) - radius > terrain.top_height_near(mid[0], mid[1], reach)
 
-    tau_end = t_end - flight.t0_s
     if tau_end <= 0.0:
         return None
     # Pieces still to examine, the leftmost last; everything left of the piece on top is clear.
@@ -362,4 +720,10 @@ def first_contact(flight: FreeFlight, terrain, hull_vertices: NDArray[np.float64
             return flight.t0_s + brentq(gap, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps)
         mid = 0.5 * (a + b)
         pieces += [(mid, b), (a, mid)]
+    if isinstance(flight, PointMassFlight) and not flight.bound:
+        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: the centre of mass escapes, no touchdown "
+                               f"by t = {flight.t0_s + tau_end:.9g} s")
+    if tau_end < tau_asked:
+        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: no touchdown found before the centre of mass "
+                               f"sank {_FLOOR_RADII:g} hull radii below z = 0, at t = {flight.t0_s + tau_end:.9g} s")
     return None

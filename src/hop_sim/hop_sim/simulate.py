@@ -11,12 +11,14 @@ on every state component and event location at:
 - the brake's breakpoints (start, release, lock-up), where the wheel acceleration jumps, are
   segment ends rather than events; each segment integrates one smooth piece of the law.
 
-Free flight is not integrated where it has a closed form (``flight.py``: uniform gravity,
-isotropic inertia, wheels not accelerating): the flight's state is evaluated exactly, its
+Free flight is not integrated where it has a closed form (``flight.py``: isotropic inertia,
+wheels not accelerating; in uniform gravity wholly, in point-mass gravity the rotation, with
+the centre of mass integrated on its own): the flight's state is evaluated exactly, its
 touchdown, apex and clearance are located on that solution, and the time series holds
-samples of it. Elsewhere (point-mass gravity, an anisotropic rover, a brake acting in
-flight) and with ``IntegratorSettings.analytic_flight`` off, the flight is integrated like
-the rest of the hop. Both paths stop at the same events and agree to the integrator's error;
+samples of it. Elsewhere (an anisotropic rover, a brake acting in flight, a flight whose
+event search gives up) and with ``IntegratorSettings.analytic_flight`` off, the flight is
+integrated like the rest of the hop; ``HopResult.rhs_evaluations`` does not count the centre
+of mass' own evaluations. Both paths stop at the same events and agree to the integrator's error;
 a whole hop's bounces amplify that error, so their rest positions differ
 (``tests/test_flight.py``).
 
