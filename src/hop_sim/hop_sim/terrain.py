@@ -876,10 +876,10 @@ def placed_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float 
 
 
 def _held_by_friction(sim, state: NDArray[np.float64]) -> bool:
-    """Whether friction can hold the springs' load at ``state``: its horizontal part below
-    ``mu`` times its vertical part (at rest the springs alone act; friction must cancel the
-    horizontal part)."""
-    force = sim.contact_state(state)[1]
+    """Whether friction can hold the springs' load at ``state``, taken at rest in the frame:
+    its horizontal part below ``mu`` times its vertical part (at rest the springs alone act;
+    friction must cancel the horizontal part)."""
+    force = sim.contact_state(at_rest(state, sim.gravity))[1]
     return bool(np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2])
 
 
@@ -1017,7 +1017,7 @@ def _static_pose(sim, rest: NDArray[np.float64]) -> NDArray[np.float64]:
         out = rest.copy()
         out[2] += p[0] * _HEIGHT_STEP_M
         out[6:10] = (Rotation.from_rotvec([p[1] * _TILT_STEP_RAD, p[2] * _TILT_STEP_RAD, 0.0]) * rot).as_quat()
-        return out
+        return at_rest(out, sim.gravity)
 
     def residual(p):
         _, force, moment, _, _ = sim.contact_state(pose(p))
@@ -1040,13 +1040,15 @@ def _static_pose(sim, rest: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _pressed(sim, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    """``state`` moved along z, attitude held, to where the vertical load of the springs
-    (eq. 8) carries the weight (it grows with the depth); ``None`` if no such height is found
-    within 2^60 nm of it."""
+    """``state`` at rest (``dynamics.at_rest``) moved along z, attitude held, to where the
+    vertical load of the springs (eq. 8) carries the weight (it grows with the depth); ``None``
+    if no such height is found within 2^60 nm of it."""
     weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, state[0:3])[2])
 
+    still = at_rest(state, sim.gravity)
+
     def lift(dz):
-        moved = state.copy()
+        moved = still.copy()
         moved[2] += dz
         return (sim.contact_state(moved)[1][2] + weight) / abs(weight)
 
@@ -1058,6 +1060,6 @@ def _pressed(sim, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
         step *= 2.0
     else:
         return None
-    out = state.copy()
+    out = still.copy()
     out[2] += brentq(lift, 0.0, side * step, xtol=1e-12) if start != 0.0 else 0.0
     return out
