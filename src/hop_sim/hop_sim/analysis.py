@@ -501,7 +501,7 @@ def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     if paper_keys and len(paper_keys) < len(PAPER_TABLE2):
         lines.append(f"- Only {len(paper_keys)} of the paper's six terrains are in this part.")
     if paper_keys:
-        lines.append("- Where the level of our means comes from: `config/studies/start_pose.yaml` varies how the "
+        lines.append("- The level of our means: `config/studies/start_pose.yaml` varies how the "
                      "rover is put down, `config/studies/table2_sensitivity.yaml` the rocks' embedding and the "
                      "friction regularisation, on these positions; `docs/studies.md` gives what they change.")
     numbers["claims"] = claims
