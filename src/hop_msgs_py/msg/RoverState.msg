@@ -10,8 +10,8 @@ uint8 PHASE_SETTLED=4   # came to rest after a hop
 std_msgs/Header header                # stamp: simulation time
 string child_frame_id                 # "base_link"
 geometry_msgs/Pose pose               # centre of mass [m] and attitude of base_link, in header.frame_id
-geometry_msgs/Twist twist             # linear: CoM velocity [m/s]; angular: shell angular velocity [rad/s]; both in header.frame_id
-geometry_msgs/Vector3 body_rates      # shell angular velocity [rad/s] in base_link
+geometry_msgs/Twist twist             # linear: CoM velocity [m/s]; angular: shell angular velocity [rad/s]; both relative to and in header.frame_id (which spins with a rotating asteroid)
+geometry_msgs/Vector3 body_rates      # shell angular velocity [rad/s] in base_link, inertial (what a gyro on board measures)
 float64[6] flywheel_speeds            # wheel speeds relative to the shell [rad/s], order +x,-x,+y,-y,+z,-z, about each wheel's body axis
 bool in_contact                       # true when at least one contact element exists
 uint32 contact_element_count          # number of contact elements (polygons) at this instant

@@ -39,7 +39,10 @@ def vector(v) -> Vector3:
 
 
 def rover_state(t_s: float, y: np.ndarray, wheel_speeds: np.ndarray, element_count: int,
-                phase: int) -> RoverState:
+                phase: int, spin_rad_s=(0.0, 0.0, 0.0)) -> RoverState:
+    """The state ``y`` as a RoverState: the twist relative to the terrain frame (which spins at
+    ``spin_rad_s``, terrain components), as the pose moves; ``body_rates`` the shell's
+    inertial rate in base_link, as a gyro on board measures it."""
     rot = rotation_matrix(y[6:10])
     msg = RoverState()
     msg.header.stamp = stamp(t_s)
@@ -48,7 +51,7 @@ def rover_state(t_s: float, y: np.ndarray, wheel_speeds: np.ndarray, element_cou
     msg.pose.position = point(y[0:3])
     msg.pose.orientation = Quaternion(x=float(y[6]), y=float(y[7]), z=float(y[8]), w=float(y[9]))
     msg.twist.linear = vector(y[3:6])
-    msg.twist.angular = vector(rot @ y[10:13])
+    msg.twist.angular = vector(rot @ y[10:13] - np.asarray(spin_rad_s, dtype=float))
     msg.body_rates = vector(y[10:13])
     msg.flywheel_speeds = [float(w) for w in wheel_speeds]
     msg.in_contact = element_count > 0
@@ -58,7 +61,8 @@ def rover_state(t_s: float, y: np.ndarray, wheel_speeds: np.ndarray, element_cou
 
 
 def odometry(state: RoverState) -> Odometry:
-    """nav_msgs/Odometry for standard tools: twist in the child frame (base_link), per its docs."""
+    """nav_msgs/Odometry for standard tools: the twist relative to the terrain frame, in the
+    child frame (base_link), per its docs."""
     msg = Odometry()
     msg.header = state.header
     msg.child_frame_id = state.child_frame_id
@@ -67,7 +71,8 @@ def odometry(state: RoverState) -> Odometry:
     rot = rotation_matrix([q.x, q.y, q.z, q.w])
     v = state.twist.linear
     msg.twist.twist.linear = vector(rot.T @ np.array([v.x, v.y, v.z]))
-    msg.twist.twist.angular = state.body_rates
+    w = state.twist.angular
+    msg.twist.twist.angular = vector(rot.T @ np.array([w.x, w.y, w.z]))
     return msg
 
 

@@ -137,7 +137,8 @@ class SimulatorNode(Node):
         if element_count is None:
             element_count = len(self.simulation.contact_state(y)[0])
         self.pub_clock.publish(Clock(clock=ros_convert.stamp(t)))
-        state = ros_convert.rover_state(t, y, self.wheels, element_count, phase)
+        state = ros_convert.rover_state(t, y, self.wheels, element_count, phase,
+                                        self.scenario.simulation.gravity.spin_rad_s)
         self.pub_state.publish(state)
         self.pub_odom.publish(ros_convert.odometry(state))
         self.pub_marker.publish(ros_convert.hull_marker(t, y, self.simulation.hull))
