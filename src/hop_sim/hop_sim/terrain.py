@@ -822,12 +822,12 @@ def settled_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float
         tipped = _tip_to_rest(sim, state)
         if tipped is not None:
             static = _static_pose(sim, tipped)
+            # _static_pose returns states at rest in the frame (its poses go through at_rest).
             if static is not tipped and _held_by_friction(sim, static):
-                return at_rest(static, sim.gravity)
+                return static
             # Released where the quasi-static path ended, on the supports it found.
             state = at_rest(tipped, sim.gravity)
-    rest = at_rest(sim.settle(state, max_time_s), sim.gravity)
-    return at_rest(_static_pose(sim, rest), sim.gravity)
+    return _static_pose(sim, at_rest(sim.settle(state, max_time_s), sim.gravity))
 
 
 def placed_state(scenario_or_simulation, x_m: float, y_m: float, yaw_rad: float = 0.0,
