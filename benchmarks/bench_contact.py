@@ -17,8 +17,8 @@ import timeit
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hop_sim.contact import ContactParams, contact_wrench
-from hop_sim.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
+from hop_sim.model.contact import ContactParams, contact_wrench
+from hop_sim.model.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
 
 REPEATS = 2000
 DEPTH_M = 1e-3

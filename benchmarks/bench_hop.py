@@ -17,7 +17,7 @@ import statistics
 import time
 
 from hop_sim import config, scenario
-from hop_sim.simulate import HopSimulation
+from hop_sim.sim.hop import HopSimulation
 
 BUDGET = 5_000_000
 

@@ -3,7 +3,7 @@
     python benchmarks/bench_rotating.py [--targets 0.5 1 2 ...] [--rigid] [--rigid-max-target M]
 
 Cases: flat uniform gravity (1e-4 m/s^2, the paper's) for reference, and each body of
-``hop_sim.gravity.BODIES`` at its north pole and at its equator, hopping east and west there
+``hop_sim.model.gravity.BODIES`` at its north pole and at its equator, hopping east and west there
 (at the pole every heading is alike). In each case a trial hop of the rigid rover at
 beta_trial = 20 rad/s^2 in that field (the paper's setup otherwise: flat ground, mu = 0.45,
 y pair at 5000 rpm, t_c = 0.05 s) calibrates k = v_h / beta_trial, theta_h and the take-off
@@ -14,7 +14,7 @@ point (eq. 30). Then, for each target distance, beta from
   plus centrifugal, which a rover at rest would measure);
 - ``shooting``: ``planner.plan_hop_shooting`` (the ballistic flight integrated in the field).
 
-Truth, first: the centre of mass's ballistic flight (``hop_sim.ballistic.fly``) from the
+Truth, first: the centre of mass's ballistic flight (``hop_sim.sim.ballistic.fly``) from the
 take-off point at k beta, until it is back at its take-off height; the table gives its
 landing distance and its error against the target. The shooting planner's error there is its
 solver tolerance by construction; eq. 31's is the error of its flat, uniform, non-rotating
@@ -37,10 +37,10 @@ import time
 
 import numpy as np
 
-from hop_control.planner import PlanError, calibrate, plan_hop, plan_hop_shooting, takeoff_velocity
+from hop_sim.control.planner import PlanError, calibrate, plan_hop, plan_hop_shooting, takeoff_velocity
 from hop_sim import config, scenario
-from hop_sim.ballistic import effective_acceleration, fly
-from hop_sim.gravity import BODIES
+from hop_sim.sim.ballistic import effective_acceleration, fly
+from hop_sim.model.gravity import BODIES
 
 BETA_TRIAL = 20.0
 BETA_MAX = 1000.0

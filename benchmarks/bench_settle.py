@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from hop_sim import config, scenario
-from hop_sim.terrain import PRESETS, settled_state
+from hop_sim.model.terrain import PRESETS, settled_state
 
 
 def main() -> None:

@@ -25,7 +25,8 @@ import sys
 import tempfile
 import time
 
-from hop_sim import analysis, study, studyio
+from hop_sim.report import analysis
+from hop_sim.study import runner as study, store as studyio
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TARGET_S = 120.0

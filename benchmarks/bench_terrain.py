@@ -26,10 +26,10 @@ import timeit
 import numpy as np
 
 from hop_sim import config, scenario
-from hop_sim.attitude import quat_from_rotvec
-from hop_sim.dynamics import STATE_SIZE
-from hop_sim.geometry import polyhedron_contact_elements
-from hop_sim.terrain import PRESETS, settled_state
+from hop_sim.model.attitude import quat_from_rotvec
+from hop_sim.sim.dynamics import STATE_SIZE
+from hop_sim.model.geometry import polyhedron_contact_elements
+from hop_sim.model.terrain import PRESETS, settled_state
 
 REPEATS = 300
 SPOT = (0.1, -0.2, 0.3)

@@ -7,8 +7,9 @@ import sqlite3
 
 import pytest
 
-from hop_control import strategy
-from hop_sim import cli, config, scenario, study, studyio
+from hop_sim.control import strategy
+from hop_sim import cli, config, scenario
+from hop_sim.study import runner as study, store as studyio
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "config" / "studies"

@@ -7,11 +7,11 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from hop_sim.attitude import normalize, quat_derivative, quat_from_rotvec, rotation_matrix
-from hop_sim.dynamics import angular_momentum_world, energy, jacobi_integral, rhs
-from hop_sim.flywheel import BrakeCommand
-from hop_sim.gravity import GravityError, PointMassGravity, UniformGravity
-from hop_sim.rover import RoverError, RoverModel
+from hop_sim.model.attitude import normalize, quat_derivative, quat_from_rotvec, rotation_matrix
+from hop_sim.sim.dynamics import angular_momentum_world, energy, jacobi_integral, rhs
+from hop_sim.model.flywheel import BrakeCommand
+from hop_sim.model.gravity import GravityError, PointMassGravity, UniformGravity
+from hop_sim.model.rover import RoverError, RoverModel
 
 RTOL = 1e-10
 ATOL = 1e-12
@@ -246,8 +246,8 @@ def test_a_rover_resting_on_bennus_equator_stays_at_rest_in_the_spinning_frame(p
     # was sunk for the full weight and counter-rotated at -Omega (4e-4 rad/s), which friction
     # dragged into a 3.6e-5 m/s roll within 5 s.
     from hop_sim import config, scenario
-    from hop_sim.ballistic import effective_acceleration
-    from hop_sim.dynamics import rate_in_frame
+    from hop_sim.sim.ballistic import effective_acceleration
+    from hop_sim.sim.dynamics import rate_in_frame
 
     sc = scenario.build(config.load(overrides=["gravity.model=point_mass", "gravity.body=bennu",
                                                "gravity.latitude_deg=0", f"terrain.preset={preset}",

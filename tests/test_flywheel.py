@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hop_sim.flywheel import RPM, BrakeCommand, FlywheelError, FlywheelSet
+from hop_sim.model.flywheel import RPM, BrakeCommand, FlywheelError, FlywheelSet
 
 
 def test_ring_spin_inertia_is_m_r_squared():

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from hop_control.planner import PlanError, calibrate, choose_direction, plan_hop, wrap_angle
+from hop_sim.control.planner import PlanError, calibrate, choose_direction, plan_hop, wrap_angle
 from hop_sim import config, scenario
 
 G = 1.0e-4

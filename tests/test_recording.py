@@ -226,7 +226,7 @@ def _write_replay_fixture(path: pathlib.Path, count: int, spacing_ns: int,
     from rclpy.serialization import serialize_message
 
     from hop_msgs.msg import RoverState, TakeoffEvent
-    from hop_sim.recording import McapRecording, message_definition, offered_qos
+    from hop_sim.ros.recorder import McapRecording, message_definition, offered_qos
     from rosgraph_msgs.msg import Clock
 
     latched = offered_qos(QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -280,7 +280,7 @@ def test_schema_text_lists_every_dependency_once_and_both_standard_parsers_accep
     from mcap_ros2._dynamic import generate_dynamic
     from rosbags.typesys import get_types_from_msg
 
-    from hop_sim.recording import SEPARATOR, message_definition
+    from hop_sim.ros.recorder import SEPARATOR, message_definition
 
     text = message_definition("hop_msgs/msg/ContactArray")
     root, *blocks = text.split(SEPARATOR + "\n")
@@ -300,7 +300,7 @@ def test_schema_text_lists_every_dependency_once_and_both_standard_parsers_accep
 
 
 def test_dependencies_skip_primitives_arrays_bounded_strings_and_constants():
-    from hop_sim.recording import message_dependencies
+    from hop_sim.ros.recorder import message_dependencies
 
     text = """# a comment naming geometry_msgs/Point
 uint8 MODE_A=1        # constant
@@ -318,7 +318,7 @@ geometry_msgs/Point origin
 
 
 def test_log_time_is_simulation_time_when_clock_is_published_and_receive_time_without():
-    from hop_sim.recording import LogTimeBase
+    from hop_sim.ros.recorder import LogTimeBase
 
     with_clock = LogTimeBase(clock_wait_ns=500)
     assert with_clock.stamp("/hop/takeoff", b"a", receive_ns=10_000) == []
@@ -346,7 +346,7 @@ def test_a_copy_taken_after_a_flush_is_a_valid_mcap_holding_every_flushed_messag
     from rclpy.serialization import serialize_message
 
     from hop_msgs.msg import TakeoffEvent
-    from hop_sim.recording import McapRecording, message_definition
+    from hop_sim.ros.recorder import McapRecording, message_definition
 
     path, snapshot = tmp_path / "live.mcap", tmp_path / "snapshot.mcap"
     with McapRecording(path) as recording:
@@ -365,7 +365,7 @@ def test_a_copy_taken_after_a_flush_is_a_valid_mcap_holding_every_flushed_messag
 def test_replay_qos_follows_the_recorded_offers_in_both_rosbag2_spellings():
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
-    from hop_sim.replay import replay_qos
+    from hop_sim.ros.replayer import replay_qos
 
     latched = replay_qos("- {history: unknown, depth: 0, reliability: reliable, "
                          "durability: transient_local}\n")

@@ -16,7 +16,7 @@ def test_rover_state_twist_is_relative_to_the_spinning_terrain_and_body_rates_in
                                                "gravity.latitude_deg=0", "start.yaw_rad=0.7"]))
     y = sc.start_state()
     spin = sc.simulation.gravity.spin_rad_s
-    from hop_sim import ros_convert
+    from hop_sim.ros import convert as ros_convert
 
     state = ros_convert.rover_state(12.5, y, [0.0] * 6, 4, 0, spin)
     w, b = state.twist.angular, state.body_rates

@@ -16,7 +16,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hop_sim import analysis, cli, config, scenario, study, studyio
+from hop_sim.report import analysis
+from hop_sim import cli, config, scenario
+from hop_sim.study import runner as study, store as studyio
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "config" / "studies"

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import INSTALL
 from hop_sim import config, scenario
-from hop_sim.dynamics import STATE_SIZE
+from hop_sim.sim.dynamics import STATE_SIZE
 
 HOP = str(INSTALL / "hop_sim" / "lib" / "hop_sim" / "hop")
 

@@ -11,22 +11,10 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import kstest
 
 from hop_sim import cli, config, scenario
-from hop_sim.attitude import rotation_matrix
-from hop_sim.contact import ContactParams, contact_wrench
-from hop_sim.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
-from hop_sim.terrain import (
-    GROUND_ID,
-    PRESETS,
-    SHAPES,
-    SPHERE_SUBDIVISIONS,
-    FlatTerrain,
-    RockFieldSpec,
-    export_terrain_mesh,
-    make_terrain,
-    rock_sizes,
-    settled_state,
-    terrain_mesh,
-)
+from hop_sim.model.attitude import rotation_matrix
+from hop_sim.model.contact import ContactParams, contact_wrench
+from hop_sim.model.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
+from hop_sim.model.terrain import GROUND_ID, PRESETS, SHAPES, SPHERE_SUBDIVISIONS, FlatTerrain, RockFieldSpec, export_terrain_mesh, make_terrain, rock_sizes, settled_state, terrain_mesh
 
 CUBE = ConvexPolyhedron.cube(0.2)
 ROCK_PRESETS = [name for name, bin_m in PRESETS.items() if bin_m is not None]
@@ -337,7 +325,7 @@ def test_gap_of_a_rover_deep_below_the_ground_is_negative():
 
 
 def test_pivot_is_none_over_the_supports_and_otherwise_the_nearest_edge_turning_the_com_down():
-    from hop_sim.terrain import _pivot
+    from hop_sim.model.terrain import _pivot
     tri = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     assert _pivot(np.array([0.2, 0.2, 0.5]), tri) is None
     # Beyond the hypotenuse: the pivot line is that edge, turned so the centre of mass drops.

@@ -69,8 +69,8 @@ if [ "$(cat "$ws/install/.hop-sources" 2>/dev/null)" != "$src_hash" ]; then
 fi
 
 # The Numba kernels compile on first use; doing it here keeps that out of the first run.
-kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/overlap.py" "$root/src/hop_sim/hop_sim/contact.py" \
-  "$root/src/hop_sim/hop_sim/attitude.py" "$root/src/hop_sim/hop_sim/dynamics.py" \
+kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/model/overlap.py" "$root/src/hop_sim/hop_sim/model/contact.py" \
+  "$root/src/hop_sim/hop_sim/model/attitude.py" "$root/src/hop_sim/hop_sim/sim/dynamics.py" \
   "$root/tools/warm_kernels.py" "$venv/.hop-requirements")"
 if [ "$(cat "$venv/.hop-kernels" 2>/dev/null)" != "$kernel_hash" ]; then
   echo "setup: compiling the contact and dynamics kernels (Numba, once)"

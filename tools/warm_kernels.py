@@ -18,8 +18,8 @@ import numpy as np
 def main() -> int:
     start = time.perf_counter()
     from hop_sim import config, scenario
-    from hop_sim.geometry import ConvexPolyhedron, polyhedron_contact_elements
-    from hop_sim.terrain import settled_state
+    from hop_sim.model.geometry import ConvexPolyhedron, polyhedron_contact_elements
+    from hop_sim.model.terrain import settled_state
 
     sc = scenario.build(config.load(overrides=["terrain.preset=rocks_11_12cm"]))
     sim = sc.simulation

@@ -19,8 +19,8 @@ setup(
     entry_points={
         "console_scripts": [
             "hop = hop_sim.cli:main",
-            "recorder = hop_sim.recording:main",
-            "simulator = hop_sim.simulator_node:main",
+            "recorder = hop_sim.ros.recorder:main",
+            "simulator = hop_sim.ros.simulator_node:main",
         ],
     },
 )

@@ -17,7 +17,7 @@ Parameters: ``beta_trial_rad_s2`` (20), ``beta_max_rad_s2`` (1000), ``omega_f0_r
 ``hop_timeout_s`` (wall time allowed per commanded hop, 120), ``method`` ("paper"), and the
 gravity model for ``"shooting"``, named and validated as the simulator's configuration keys
 (``hop_sim.config``): ``gravity.model`` ("uniform": ``g_m_s2`` along -z; or "point_mass"),
-``gravity.body`` ("none", or a preset of ``hop_sim.gravity.BODIES``), ``gravity.gm_m3_s2``,
+``gravity.body`` ("none", or a preset of ``hop_sim.model.gravity.BODIES``), ``gravity.gm_m3_s2``,
 ``gravity.radius_m``, ``gravity.spin_period_s`` and ``gravity.latitude_deg`` (90). Give the
 controller the simulator's gravity for the shooting planner to aim in the simulated field.
 """
@@ -39,10 +39,10 @@ from hop_msgs.msg import BrakeCommand, RoverState
 from hop_msgs.srv import PlanHop
 
 from hop_sim import config, scenario
-from hop_sim.attitude import rotation_matrix
-from hop_sim.node_main import reject_unknown_parameters, run_node
+from hop_sim.model.attitude import rotation_matrix
+from hop_sim.ros.node import reject_unknown_parameters, run_node
 
-from .planner import METHODS, Calibration, PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting
+from hop_sim.control.planner import METHODS, Calibration, PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting
 
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)

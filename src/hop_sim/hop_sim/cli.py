@@ -38,7 +38,7 @@ def _cmd_version(args: argparse.Namespace) -> int:
 
 
 def _cmd_doctor(args: argparse.Namespace) -> int:
-    from hop_sim.doctor import run_checks
+    from hop_sim.ros.doctor import run_checks
 
     checks = run_checks()
     if args.json:
@@ -96,7 +96,7 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
         built = scenario.build(cfg)
     except config.ConfigError as exc:
         raise UsageError(str(exc)) from None
-    from hop_sim.simulate import SimulationError
+    from hop_sim.sim.hop import SimulationError
 
     try:
         result = built.run(follow="rest" if args.full else "takeoff")
@@ -107,7 +107,7 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
         return 1
     summary = _result_summary(built, result, args.full)
     if args.plot:
-        from hop_sim.plots import plot_takeoff
+        from hop_sim.report.takeoff_plot import plot_takeoff
 
         plot_takeoff(built, result, args.plot)
         summary["plot"] = str(args.plot)
@@ -121,7 +121,7 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
-    from hop_sim.recording import RecordingError, record
+    from hop_sim.ros.recorder import RecordingError, record
 
     try:
         return record(args.out, args.topics)
@@ -130,7 +130,7 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from hop_sim.replay import ReplayError, run
+    from hop_sim.ros.replayer import ReplayError, run
 
     try:
         return run(args.file, rate=args.rate, loop=args.loop, topics=args.topics,
@@ -144,7 +144,8 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from hop_sim import config, scenario, terrain
+    from hop_sim import config, scenario
+    from hop_sim.model import terrain
 
     if args.export is not None and args.export.suffix.lower().lstrip(".") not in terrain.MESH_FORMATS:
         raise UsageError(f"--export {args.export}: unsupported mesh format (use .stl, .obj or .glb)")
@@ -191,7 +192,8 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
 def _cmd_study(args: argparse.Namespace) -> int:
     import signal
 
-    from hop_sim import analysis, study, studyio
+    from hop_sim.report import analysis
+    from hop_sim.study import runner as study, store as studyio
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
@@ -246,7 +248,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from hop_sim import demo
+    from hop_sim.ros import demo
 
     if not (math.isfinite(args.target) and args.target > 0):
         raise UsageError(f"--target {args.target!r}: must be a finite distance > 0 (m)")
@@ -288,8 +290,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_terrain)
 
-    from hop_sim.recording import add_arguments as add_record_arguments
-    from hop_sim.replay import DEFAULT_WAIT_S
+    from hop_sim.ros.recorder import add_arguments as add_record_arguments
+    from hop_sim.ros.replayer import DEFAULT_WAIT_S
 
     p = sub.add_parser("record", help="record the stack's topics to MCAP until Ctrl-C")
     add_record_arguments(p)

@@ -13,16 +13,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .attitude import quat_from_rotvec, rotation_matrix
-from .ballistic import effective_acceleration
-from .config import ConfigError
-from .contact import ContactParams
-from .dynamics import STATE_SIZE, at_rest
-from .flywheel import BrakeCommand, FlywheelSet
-from .gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
-from .rover import RoverModel
-from .simulate import HopResult, HopSettings, HopSimulation, IntegratorSettings
-from .terrain import FlatTerrain, RockTerrain, make_terrain, placed_state, settled_state
+from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
+from hop_sim.sim.ballistic import effective_acceleration
+from hop_sim.config import ConfigError
+from hop_sim.model.contact import ContactParams
+from hop_sim.sim.dynamics import STATE_SIZE, at_rest
+from hop_sim.model.flywheel import BrakeCommand, FlywheelSet
+from hop_sim.model.gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
+from hop_sim.model.rover import RoverModel
+from hop_sim.sim.hop import HopResult, HopSettings, HopSimulation, IntegratorSettings
+from hop_sim.model.terrain import FlatTerrain, RockTerrain, make_terrain, placed_state, settled_state
 
 
 def _as_config_error(build, *args, **kwargs):

@@ -29,7 +29,7 @@ take-off per run; it needs a ``control`` block (``CONTROL_KEYS``; only ``targets
 
     control:
       targets_m: [0.5, 1, 2, 5, 10]     # target hop distances (m)
-      methods: [flat, paper, repeated]   # of hop_control.strategy.METHODS (default: all but shooting)
+      methods: [flat, paper, repeated]   # of hop_sim.control.strategy.METHODS (default: all but shooting)
       headings_rad: random               # or a list; random: one heading per position, uniform
       heading_seed: 0                    #   in [-pi, pi), seeded (seed, terrain seed, crc32(preset), i)
       follow: touchdown                  # or rest: how far each real hop is followed
@@ -39,7 +39,7 @@ take-off per run; it needs a ``control`` block (``CONTROL_KEYS``; only ``targets
 
 Each of its runs is one (start, grid point, heading, target, method) and one row of the
 ``control_runs`` table (``studyio``); the runs of one start, grid point and heading are one
-task, played by ``hop_control.strategy.play`` from the same settled start state (the trial hop,
+task, played by ``hop_sim.control.strategy.play`` from the same settled start state (the trial hop,
 each method's real hop, the repeated calibration's second hop). The flat-ground calibration of
 ``flat`` is a trial hop on flat ground at the origin with the part's configuration, made once
 per worker and wheel direction.
@@ -106,11 +106,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import config, scenario, terrain
-from .simulate import HopSimulation
+from hop_sim import config, scenario
+from hop_sim.model import terrain
+from hop_sim.sim.hop import HopSimulation
 
 ANALYSES = ("friction", "positions", "sweep", "control")
-CONTROL_METHODS = ("flat", "paper", "repeated", "shooting")   # hop_control.strategy.METHODS
+CONTROL_METHODS = ("flat", "paper", "repeated", "shooting")   # hop_sim.control.strategy.METHODS
 CONTROL_KEYS = {"targets_m", "methods", "headings_rad", "heading_seed", "follow", "beta_trial_rad_s2",
                 "beta_max_rad_s2", "g_m_s2"}
 FITS = ("none", "proportional")
@@ -635,7 +636,7 @@ _FLAT: OrderedDict[str, Any] = OrderedDict()
 
 
 def _flat_calibration(cfg: dict[str, Any], pair: str, sign: float, settings):
-    from hop_control import strategy
+    from hop_sim.control import strategy
 
     flat_cfg = {**cfg, "terrain.preset": "flat", "terrain.seed": 0, "start.x_m": 0.0, "start.y_m": 0.0,
                 "start.yaw_rad": 0.0}
@@ -650,9 +651,9 @@ def _flat_calibration(cfg: dict[str, Any], pair: str, sign: float, settings):
 
 def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
     """Play one control task (runs of one start, grid point and heading) with
-    ``hop_control.strategy.play``; one row per run (``studyio.CONTROL_OUTPUT_COLUMNS``). Never
+    ``hop_sim.control.strategy.play``; one row per run (``studyio.CONTROL_OUTPUT_COLUMNS``). Never
     raises for a bad run: a failure is a row with ``ok = False`` and the error."""
-    from hop_control import strategy
+    from hop_sim.control import strategy
 
     started = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
@@ -689,7 +690,7 @@ def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
 
 def control_row(outcome, trial, settings) -> dict[str, Any]:
     """A control run's outputs (``studyio.CONTROL_OUTPUT_COLUMNS``) from its
-    ``hop_control.strategy.Outcome``, the task's trial hop and its ``strategy.Settings``."""
+    ``hop_sim.control.strategy.Outcome``, the task's trial hop and its ``strategy.Settings``."""
     row: dict[str, Any] = {"ok": False, "error": outcome.error}
     if trial is not None and trial.result.takeoff is not None:
         t = trial.result.takeoff
@@ -835,7 +836,7 @@ def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, sc
     with ``progress``, a progress bar on stderr."""
     from distributed import as_completed
 
-    from .studyio import ResultStore
+    from hop_sim.study.store import ResultStore
 
     started = time.monotonic()
     with ResultStore(out / "results.sqlite") as store:

@@ -44,9 +44,10 @@ from hop_msgs.action import ExecuteHop
 from hop_msgs.msg import ContactArray, RoverState, TakeoffEvent, TouchdownEvent
 from hop_msgs.srv import PlaceRover
 
-from . import config, ros_convert, scenario
-from .node_main import reject_unknown_parameters, run_node
-from .simulate import HopResult
+from hop_sim import config, scenario
+from hop_sim.ros import convert as ros_convert
+from hop_sim.ros.node import reject_unknown_parameters, run_node
+from hop_sim.sim.hop import HopResult
 
 EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)

@@ -8,16 +8,16 @@
 Two methods give beta (``METHODS``): ``"paper"`` is eqs. 31 and 30 as the paper writes them,
 with a given local g. ``"shooting"`` keeps eq. 30 and the trial's theta_h but replaces eq. 31:
 it integrates the centre of mass's ballistic flight in the actual gravity field and frame
-(``hop_sim.ballistic``: point-mass gravity, Coriolis and centrifugal terms of the spinning
+(``hop_sim.sim.ballistic``: point-mass gravity, Coriolis and centrifugal terms of the spinning
 asteroid; uniform gravity is the flat case) and solves range(beta) = target by ``brentq``. The
 take-off velocity is k beta at theta_h above the plane perpendicular to the local vertical
-(against gravity, as ``hop_sim.simulate`` measures theta_h), along the heading in the terrain
+(against gravity, as ``hop_sim.sim.hop`` measures theta_h), along the heading in the terrain
 frame; the flight lands where the centre of mass comes back down to its take-off height (or to
 a given ``landing_height_m``) above the terrain plane, and the range is the horizontal distance
 from the take-off point. With uniform gravity and the take-off height, that is eq. 31 exactly.
 
 Which way the rover hops follows from the wheel pair and the sign of its spin (see
-`hop_sim.flywheel`): braking a pair spinning along +axis turns the shell about +axis, so the
+`hop_sim.model.flywheel`): braking a pair spinning along +axis turns the shell about +axis, so the
 y pair at +omega hops along body +x and the x pair at +omega along body -y. A heading is
 served by the body direction nearest to it.
 """
@@ -30,9 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from hop_sim.ballistic import effective_acceleration, fly
-from hop_sim.gravity import GravityModel
-from hop_sim.simulate import up_direction
+from hop_sim.sim.ballistic import effective_acceleration, fly
+from hop_sim.model.gravity import GravityModel
+from hop_sim.sim.hop import up_direction
 
 METHODS = ("paper", "shooting")
 
@@ -134,7 +134,7 @@ def plan_hop_shooting(target_distance_m: float, calibration: Calibration, gravit
     The flight starts at ``position_m`` (the centre of mass at take-off, terrain frame; default:
     the calibration's take-off point) with ``takeoff_velocity(k beta, theta_h, heading_rad)``
     and ends where the centre of mass comes down to ``landing_height_m`` (default: its take-off
-    height), as ``hop_sim.ballistic.fly`` integrates it; its range is the horizontal distance
+    height), as ``hop_sim.sim.ballistic.fly`` integrates it; its range is the horizontal distance
     from the take-off point. On a spinning body the range need not grow with beta (an eastward
     hop at the equator is lifted, flies long and is turned back west by the Coriolis term), so
     beta is scanned upwards in steps of 10% from below eq. 31's value for the effective vertical

@@ -13,9 +13,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 from hop_msgs.msg import (BrakeCommand as BrakeCommandMsg, ContactArray, ContactElement, RoverState,
                           TakeoffEvent, TouchdownEvent)
 
-from .attitude import rotation_matrix
-from .flywheel import BrakeCommand
-from .simulate import Takeoff, Touchdown
+from hop_sim.model.attitude import rotation_matrix
+from hop_sim.model.flywheel import BrakeCommand
+from hop_sim.sim.hop import Takeoff, Touchdown
 
 TERRAIN_FRAME = "terrain"
 BODY_FRAME = "base_link"

@@ -74,7 +74,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 # A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the contact
 # normal: its shadow along ``n`` has no area, so it bounds no column.
-from .overlap import VERTICAL_TOL, ground_elements, pair_elements, place
+from hop_sim.model.overlap import VERTICAL_TOL, ground_elements, pair_elements, place
 
 __all__ = [
     "COPLANAR_TOL",

@@ -50,14 +50,14 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from .attitude import rotation_matrix
-from .contact import ContactParams, contact_wrench
-from .dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
-from .flight import FlightUnresolved, FreeFlight, apex_time, clearance_time, first_contact, sample_times
-from .flywheel import BrakeCommand
-from .geometry import ContactElements, ConvexPolyhedron
-from .gravity import GravityModel
-from .rover import RoverModel
+from hop_sim.model.attitude import rotation_matrix
+from hop_sim.model.contact import ContactParams, contact_wrench
+from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
+from hop_sim.sim.flight import FlightUnresolved, FreeFlight, apex_time, clearance_time, first_contact, sample_times
+from hop_sim.model.flywheel import BrakeCommand
+from hop_sim.model.geometry import ContactElements, ConvexPolyhedron
+from hop_sim.model.gravity import GravityModel
+from hop_sim.model.rover import RoverModel
 
 _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
 

@@ -501,7 +501,7 @@ def record(out: str | os.PathLike, topics: Sequence[str] | None = None,
 
     Raises RecordingError (before ROS starts) when the file cannot be created.
     """
-    from hop_sim.rosenv import default_to_localhost
+    from hop_sim.ros.env import default_to_localhost
 
     recording = McapRecording(out)
     default_to_localhost()

@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from collections.abc import Callable
 
-from .rosenv import default_to_localhost
+from hop_sim.ros.env import default_to_localhost
 
 
 def reject_unknown_parameters(node) -> None:

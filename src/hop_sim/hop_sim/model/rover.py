@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull, QhullError
 
-from .flywheel import FlywheelSet
+from hop_sim.model.flywheel import FlywheelSet
 
 __all__ = ["RoverError", "RoverModel", "cube_vertices"]
 

@@ -19,7 +19,7 @@ import subprocess
 import threading
 import time
 
-from .rosenv import default_to_localhost
+from hop_sim.ros.env import default_to_localhost
 
 READY = {"simulator": "simulator ready", "controller": "controller ready"}
 RECORDED_BEFORE_START = ("/rover/state", "/hop/takeoff", "/hop/touchdown", "/clock")
@@ -149,7 +149,7 @@ def run(out_dir: pathlib.Path, target_m: float, heading_rad: float, as_json: boo
         say(f"demo: /plan_hop failed: {summary.get('reason')}")
     say(f"recording: {recording}")
 
-    from .replay import format_summary, replay, summarize
+    from hop_sim.ros.replayer import format_summary, replay, summarize
 
     rec = summarize(recording)
     summary["recording_messages"] = rec.message_count

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend is chosen first)
 import numpy as np  # noqa: E402
 
-from .simulate import HopResult, takeoff_angle, up_direction  # noqa: E402
+from hop_sim.sim.hop import HopResult, takeoff_angle, up_direction
 
 
 def _window(result: HopResult) -> np.ndarray:

@@ -42,7 +42,7 @@ from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding
 from mcap.writer import MCAP0_MAGIC
 
-from hop_sim.recording import METADATA_NAME, RecordingError, message_class
+from hop_sim.ros.recorder import METADATA_NAME, RecordingError, message_class
 
 TAKEOFF_TYPE = "hop_msgs/msg/TakeoffEvent"
 TOUCHDOWN_TYPE = "hop_msgs/msg/TouchdownEvent"
@@ -336,7 +336,7 @@ def replay(path: str | os.PathLike, *, rate: float = 1.0, loop: bool = False,
     selected = select_topics(summary, topics)
     stop = stop or threading.Event()
 
-    from hop_sim.rosenv import default_to_localhost
+    from hop_sim.ros.env import default_to_localhost
 
     default_to_localhost()
     import rclpy

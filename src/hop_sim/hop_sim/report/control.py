@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from .analysis import PartReport, _figure, _rel, _save, terrain_label
+from hop_sim.report.analysis import PartReport, _figure, _rel, _save, terrain_label
 
 METHOD_LABELS = {
     "flat": "flat: k, theta_h from flat ground (no trial hop)",

@@ -143,12 +143,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
-from .attitude import quat_from_rotvec, rotation_matrix
-from .ballistic import _rhs as _com_rhs
-from .dynamics import STATE_SIZE, BrakeLaw, wheel_momentum
-from .gravity import GravityModel, PointMassGravity, UniformGravity
-from .rover import RoverModel
-from .terrain import FlatTerrain
+from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
+from hop_sim.sim.ballistic import _rhs as _com_rhs
+from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, wheel_momentum
+from hop_sim.model.gravity import GravityModel, PointMassGravity, UniformGravity
+from hop_sim.model.rover import RoverModel
+from hop_sim.model.terrain import FlatTerrain
 
 __all__ = ["CONTACT_TOL_M", "MAX_GAP_EVALUATIONS", "SAMPLE_TOL_M", "FlightGrazes", "FlightStartsInContact",
            "FlightUnresolved", "FreeFlight", "PointMassFlight",

@@ -8,7 +8,7 @@ In the terrain frame, spinning at ``Omega`` about the asteroid's centre of mass 
 integrated with ``solve_ivp`` (DOP853, rtol 1e-11) from a take-off state until the centre of
 mass comes down through the height ``z_land`` above the terrain plane z = 0 (a terminal event
 on ``z - z_land``, downward crossings only). This is the flight the shooting planner aims
-(``hop_control.planner``) and the truth ``benchmarks/bench_rotating.py`` measures eq. 31
+(``hop_sim.control.planner``) and the truth ``benchmarks/bench_rotating.py`` measures eq. 31
 against; it ignores the rover's size and attitude, which the rigid-body simulation
 (``simulate.py``) keeps: that one ends a flight at the hull's first contact with the terrain.
 
@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import solve_ivp
 
-from .gravity import GravityModel
+from hop_sim.model.gravity import GravityModel
 
 __all__ = ["Landing", "effective_acceleration", "fly"]
 

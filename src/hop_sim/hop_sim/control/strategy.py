@@ -2,7 +2,7 @@
 
 The controller node does trial hop -> ``planner.calibrate`` -> ``planner.plan_hop`` (or
 ``plan_hop_shooting``) -> real hop through the simulator's action; this module makes the same
-planner calls on a ``hop_sim.simulate.HopSimulation`` directly, for studies (``hop study`` with
+planner calls on a ``hop_sim.sim.hop.HopSimulation`` directly, for studies (``hop study`` with
 ``analysis: control``). It knows four ways to choose beta for a target (``METHODS``):
 
 - ``flat``: no trial hop; k and theta_h from a trial hop on flat ground (a calibration made
@@ -35,10 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hop_sim.flywheel import BrakeCommand
-from hop_sim.simulate import HopResult, HopSimulation
+from hop_sim.model.flywheel import BrakeCommand
+from hop_sim.sim.hop import HopResult, HopSimulation
 
-from .planner import Calibration, Plan, PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting
+from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting
 
 METHODS = ("flat", "paper", "repeated", "shooting")
 

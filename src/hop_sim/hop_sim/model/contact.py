@@ -30,9 +30,9 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .geometry import ContactElements
-from .attitude import _rotation
-from .overlap import candidates, ground_elements, place, rocks_elements
+from hop_sim.model.geometry import ContactElements
+from hop_sim.model.attitude import _rotation
+from hop_sim.model.overlap import candidates, ground_elements, place, rocks_elements
 
 __all__ = ["ContactParams", "ContactWrench", "contact_wrench"]
 

@@ -27,10 +27,10 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .attitude import _quat_rate, _rotation, rotation_matrix
-from .flywheel import BrakeCommand, BrakePhase
-from .gravity import GravityModel
-from .rover import RoverModel
+from hop_sim.model.attitude import _quat_rate, _rotation, rotation_matrix
+from hop_sim.model.flywheel import BrakeCommand, BrakePhase
+from hop_sim.model.gravity import GravityModel
+from hop_sim.model.rover import RoverModel
 
 __all__ = [
     "STATE_SIZE",

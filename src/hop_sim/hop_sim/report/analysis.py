@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from . import terrain as terrain_mod
+from hop_sim.model import terrain as terrain_mod
 
 TUKEY_K = 1.5
 #: A take-off angle "follows arccot(mu)" within this (deg).
@@ -635,7 +635,7 @@ def analyze(study, rows: list[dict], out: pathlib.Path, outcome=None) -> dict[st
     for part in study.parts:
         mine = [r for r in rows if r["part"] == part.name]
         if part.analysis == "control":
-            from .control_analysis import control as analyse
+            from hop_sim.report.control import control as analyse
         else:
             analyse = _ANALYSES[part.analysis]
         report = analyse(part, [r for r in mine if r["ok"]], folder)
@@ -662,7 +662,7 @@ def json_default(value: Any) -> Any:
 
 
 def _markdown(study, rows: list[dict], reports: dict[str, PartReport], outcome) -> str:
-    from . import __version__
+    from hop_sim import __version__
 
     failed = [r for r in rows if not r["ok"]]
     lines = [f"# Study `{study.name}`", "", study.description, "",
@@ -685,7 +685,7 @@ def _markdown(study, rows: list[dict], reports: dict[str, PartReport], outcome) 
               "contact model is that of `docs/physics.md`: numbers are expected to differ; the conclusions are "
               "what is compared.", ""]
     if any(part.analysis == "control" for part in study.parts):
-        from .control_analysis import summary
+        from hop_sim.report.control import summary
 
         lines += summary(study, reports)
     for part in study.parts:
@@ -695,7 +695,7 @@ def _markdown(study, rows: list[dict], reports: dict[str, PartReport], outcome) 
 
 
 def load_rows(out: pathlib.Path, ids: Iterable[str]) -> list[dict]:
-    from .studyio import ResultStore
+    from hop_sim.study.store import ResultStore
 
     with ResultStore(pathlib.Path(out) / "results.sqlite") as store:
         return store.rows(ids)

@@ -5,7 +5,7 @@ import os
 from dataclasses import dataclass
 from typing import Callable
 
-from hop_sim.rosenv import DISCOVERY_RANGE_VAR
+from hop_sim.ros.env import DISCOVERY_RANGE_VAR
 
 
 @dataclass(frozen=True)

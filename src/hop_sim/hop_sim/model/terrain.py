@@ -78,13 +78,12 @@ from scipy.optimize import brentq, root
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
-from .attitude import quat_from_rotvec, rotation_matrix
-from .ballistic import effective_acceleration
-from .dynamics import STATE_SIZE, at_rest
-from .contact import ContactParams, terrain_wrench
-from .geometry import GROUND_SLIVER_TOL, ContactElements, ConvexPolyhedron, ground_contact_elements
-from .overlap import (candidates, gram_matches, near_rocks, overlap_vertices, rocks_elements, terrain_gap,
-                      top_over)
+from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
+from hop_sim.sim.ballistic import effective_acceleration
+from hop_sim.sim.dynamics import STATE_SIZE, at_rest
+from hop_sim.model.contact import ContactParams, terrain_wrench
+from hop_sim.model.geometry import GROUND_SLIVER_TOL, ContactElements, ConvexPolyhedron, ground_contact_elements
+from hop_sim.model.overlap import candidates, gram_matches, near_rocks, overlap_vertices, rocks_elements, terrain_gap, top_over
 
 if TYPE_CHECKING:
     import trimesh
