@@ -1,4 +1,4 @@
-"""Placing the rover at rest on each rock preset (``terrain.settled_state``), medians, wall time.
+"""Placing the rover at rest on each rock preset (``placement.settled_state``), medians, wall time.
 
 Run from the repository root:
 
@@ -17,7 +17,8 @@ import time
 import numpy as np
 
 from hop_sim import config, scenario
-from hop_sim.model.terrain import PRESETS, settled_state
+from hop_sim.model.rockfield import PRESETS
+from hop_sim.sim.placement import settled_state
 
 
 def main() -> None:
@@ -43,7 +44,7 @@ def main() -> None:
         times = []
         for x, y, yaw in rng.uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 2.0 * math.pi], (args.spots, 3)):
             start = time.perf_counter()
-            settled_state(sc, x, y, yaw)
+            settled_state(sim, x, y, yaw)
             times.append(time.perf_counter() - start)
         print(f"{preset:16s} {np.median(times) * 1e3:7.0f} ms {max(times):7.2f} s  {dynamic_runs}/{args.spots}",
               flush=True)

@@ -7,8 +7,8 @@ Run from the repository root, in the project's shell:
     python benchmarks/bench_study.py --sample 4            # 4 evenly spaced runs per part, extrapolated
     python benchmarks/bench_study.py --study config/studies/beta.yaml --workers 2
 
-It runs what ``hop study`` runs (a fresh output folder, a local Dask cluster, SQLite rows, CSV,
-figures, report) and prints the wall time of each phase, take-offs per second, the median
+It runs what ``hop study`` runs (``hop_sim.study.pipeline.run_and_report``: a fresh output
+folder, a local Dask cluster, SQLite rows, CSV, figures, report) and prints the wall time of each phase, take-offs per second, the median
 per-run cost seen by the workers (settling at rest and the take-off), and with ``--sample``
 the time the whole study would take at the measured rate.
 """
@@ -23,16 +23,16 @@ import shutil
 import statistics
 import sys
 import tempfile
-import time
 
-from hop_sim.report import analysis
-from hop_sim.study import runner as study, store as studyio
+from hop_sim.study.pipeline import run_and_report
+from hop_sim.study.runner import default_workers
+from hop_sim.study.spec import Run, Study, load_study
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 TARGET_S = 120.0
 
 
-def sample_runs(spec: study.Study, per_part: int) -> tuple[study.Run, ...]:
+def sample_runs(spec: Study, per_part: int) -> tuple[Run, ...]:
     """``per_part`` runs of each part, evenly spaced in the part's order (terrains, positions, grid)."""
     picked = []
     for part in spec.parts:
@@ -51,44 +51,41 @@ def main() -> int:
     parser.add_argument("--out", type=pathlib.Path, help="keep the output here (default: a temporary folder)")
     args = parser.parse_args()
 
-    spec = study.load_study(args.study)
+    spec = load_study(args.study)
     full = len(spec.runs)
     if args.sample:
         spec = dataclasses.replace(spec, runs=sample_runs(spec, args.sample))
     out = args.out or pathlib.Path(tempfile.mkdtemp(prefix="bench_study_"))
     if (out / "results.sqlite").exists():
         sys.exit(f"{out}: holds results already; the benchmark needs a fresh folder")
-    study.prepare_output(out)
     try:
-        start = time.perf_counter()
-        outcome = study.run_study(spec, out, workers=args.workers, progress=True)
-        ran = time.perf_counter()
-        rows = analysis.load_rows(out, [r.id for r in spec.runs])
-        studyio.export_csv(rows, out / "results.csv", spec.varied_keys)
-        summary = analysis.analyze(spec, rows, out, outcome)
-        done = time.perf_counter()
+        report = run_and_report(spec, out, workers=args.workers, progress=True)
     finally:
         if args.out is None:
             shutil.rmtree(out, ignore_errors=True)
 
-    wall = done - start
+    phases, outcome, rows = report.phases_s, report.outcome, report.rows
+    runs_s = phases["run"]
+    analysis_s = phases["rows"] + phases["export"] + phases["analysis"]
+    wall = runs_s + analysis_s
     ok = [r for r in rows if r["ok"]]
     result = {
-        "study": spec.name, "runs": len(spec.runs), "workers": args.workers or study.default_workers(),
-        "failed": outcome.failed, "lost": outcome.lost, "wall_s": wall, "runs_s": ran - start,
-        "analysis_s": done - ran, "takeoffs_per_s": len(spec.runs) / wall,
+        "study": spec.name, "runs": len(spec.runs), "workers": args.workers or default_workers(),
+        "failed": outcome.failed, "lost": outcome.lost, "wall_s": wall, "runs_s": runs_s,
+        "analysis_s": analysis_s, "takeoffs_per_s": len(spec.runs) / wall,
         "median_run_wall_s": statistics.median(r["wall_time_s"] for r in rows) if rows else None,
         "median_settle_wall_s": statistics.median(r["settle_wall_time_s"] for r in rows) if rows else None,
-        "figures": len(summary["figures"]) // 2, "ok": len(ok),
+        "figures": len(report.summary["figures"]) // 2, "ok": len(ok),
+        "phases_s": phases,
     }
     if args.sample:
         result["full_runs"] = full
-        result["full_wall_s_estimate"] = (ran - start) * full / len(spec.runs) + (done - ran)
+        result["full_wall_s_estimate"] = runs_s * full / len(spec.runs) + analysis_s
     print(json.dumps(result, indent=1))
     final = result.get("full_wall_s_estimate", wall)
     verdict = "within" if final <= TARGET_S else "over"
     print(f"{spec.name}: {len(spec.runs)} take-offs in {wall:.1f} s ({result['takeoffs_per_s']:.2f} take-offs/s, "
-          f"analysis {done - ran:.1f} s)" + (f"; the whole {full}-run study: ~{final:.0f} s" if args.sample else "")
+          f"analysis {analysis_s:.1f} s)" + (f"; the whole {full}-run study: ~{final:.0f} s" if args.sample else "")
           + f"; {verdict} the {TARGET_S:.0f} s target")
     return 0
 

@@ -29,7 +29,8 @@ from hop_sim import config, scenario
 from hop_sim.model.attitude import quat_from_rotvec
 from hop_sim.sim.dynamics import STATE_SIZE
 from hop_sim.model.geometry import polyhedron_contact_elements
-from hop_sim.model.terrain import PRESETS, settled_state
+from hop_sim.model.rockfield import PRESETS
+from hop_sim.sim.placement import settled_state
 
 REPEATS = 300
 SPOT = (0.1, -0.2, 0.3)
@@ -66,7 +67,7 @@ def pressed_poses(sim, rng, count: int, depth_m: float = 2e-4):
 
 def contact_case(sc: scenario.Scenario) -> dict:
     sim = sc.simulation
-    rest = settled_state(sc, *SPOT)
+    rest = settled_state(sc.simulation, *SPOT)
     elements = sim.contact_state(rest)[0]
     rocks = sorted({int(k) for k in elements.body_id if k >= 0})
     hull = sim.placed_hull(rest)
@@ -118,7 +119,7 @@ def main() -> None:
         # A rover that rolls instead of hopping is given up after a minute of simulated time.
         sc, _ = build(f"terrain.preset={preset}", f"hop.max_time_s={TAKEOFF_LIMIT_S}")
         start = time.perf_counter()
-        rest = settled_state(sc, *SPOT, max_time_s=SETTLE_LIMIT_S)
+        rest = settled_state(sc.simulation, *SPOT, max_time_s=SETTLE_LIMIT_S)
         settle_s = time.perf_counter() - start
         print(f"  {preset}: settled in {settle_s:.1f} s", flush=True)
         start = time.perf_counter()

@@ -1,9 +1,13 @@
 """Configuration files: ROS 2 parameter-file form, defaults, overrides, errors naming the key."""
 
+import pickle
+
+import numpy as np
 import pytest
 
 from conftest import ROOT
-from hop_sim import config
+from hop_sim import config, scenario
+from hop_sim.errors import NO_VALUE, ConfigError, HopError
 
 
 def test_takeoff_yaml_is_the_paper_setup_the_defaults_encode():
@@ -35,3 +39,30 @@ def test_a_file_without_ros_parameters_is_rejected_with_its_path(tmp_path):
     bad.write_text("rover:\n  mass_kg: 3\n")
     with pytest.raises(config.ConfigError, match="bad.yaml: section 'rover' has no 'ros__parameters'"):
         config.load(bad)
+
+
+def test_a_model_class_raises_the_config_error_with_key_value_and_allowed_range():
+    with pytest.raises(config.ConfigError) as info:
+        scenario.build(config.load(None, ["contact.poisson_ratio=0.6"]))
+    err = info.value
+    assert (err.key, err.value, err.allowed) == ("contact.poisson_ratio", 0.6, "must be in (0, 0.5)")
+    assert str(err) == "contact.poisson_ratio = 0.6: must be in (0, 0.5)"
+    assert isinstance(err, HopError) and isinstance(err, ValueError)
+
+
+def test_a_config_error_without_a_value_reads_key_colon_allowed():
+    with pytest.raises(config.ConfigError) as info:
+        config.load(None, ["contact.friction=0.3"])
+    assert info.value.value is NO_VALUE
+    assert str(info.value) == "contact.friction: unknown configuration key"
+
+
+@pytest.mark.parametrize("error", [
+    ConfigError("rover.inertia_kg_m2", None, "must be given"),
+    ConfigError("brake.other_speeds_rad_s", np.zeros(2), "must be 6 finite speeds"),
+    ConfigError("--set 'nokey'", NO_VALUE, "expected key.path=value"),
+])
+def test_a_config_error_survives_pickling_to_and_from_a_worker_process(error):
+    copy = pickle.loads(pickle.dumps(error))
+    assert type(copy) is ConfigError
+    assert (copy.key, copy.allowed, str(copy)) == (error.key, error.allowed, str(error))

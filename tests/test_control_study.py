@@ -7,9 +7,10 @@ import sqlite3
 
 import pytest
 
-from hop_sim.control import strategy
 from hop_sim import cli, config, scenario
-from hop_sim.study import runner as study, store as studyio
+from hop_sim.control import strategy
+from hop_sim.study import runner, store, tasks
+from hop_sim.study.spec import StudyError, load_study
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "config" / "studies"
@@ -62,8 +63,8 @@ def test_a_rock_start_hops_to_first_touchdown_through_the_study_worker(tmp_path)
             "    control: {targets_m: [1.0], methods: [paper], headings_rad: [0.0]}\n")
     path = tmp_path / "rock.yaml"
     path.write_text(text)
-    runs = study.load_study(path).runs
-    (row,) = study.execute_task(list(runs))
+    runs = load_study(path).runs
+    (row,) = tasks.execute_task(list(runs))
     assert row["ok"], row["error"]
     assert 0.7 < row["touchdown_m"] < 1.3 and row["touchdown_rel_error"] == pytest.approx(row["touchdown_m"] - 1.0)
     assert row["trial_k_m_s"] == pytest.approx(row["k_m_s"]) and row["bounces"] == 1
@@ -80,8 +81,8 @@ def test_on_ryugus_equator_the_shooting_planner_lands_closer_than_eq_31_in_the_f
             "    control: {targets_m: [2.0], methods: [paper, shooting], headings_rad: [0.0], follow: touchdown}\n")
     path = tmp_path / "ryugu.yaml"
     path.write_text(text)
-    rows = {r.control["method"]: row for r, row in zip(study.load_study(path).runs,
-                                                        study.execute_task(list(study.load_study(path).runs)))}
+    rows = {r.control["method"]: row for r, row in zip(load_study(path).runs,
+                                                        tasks.execute_task(list(load_study(path).runs)))}
     assert all(row["ok"] for row in rows.values()), [row["error"] for row in rows.values()]
     paper, shooting = rows["paper"]["touchdown_rel_error"], rows["shooting"]["touchdown_rel_error"]
     print(f"Ryugu equator, 2 m east: eq. 31 {paper:+.2%}, shooting {shooting:+.2%}")
@@ -97,16 +98,16 @@ def _write(tmp_path: pathlib.Path, control: str, extra: str = "") -> pathlib.Pat
 
 def test_control_study_rows_have_the_stated_columns_and_a_rerun_skips_them(tmp_path):
     path = _write(tmp_path, "{targets_m: [1.0, 2.0], methods: [flat, paper, repeated], headings_rad: [0.0]}")
-    spec = study.load_study(path)
+    spec = load_study(path)
     assert len(spec.runs) == 6 and len({r.task for r in spec.runs}) == 1
-    out = study.prepare_output(tmp_path / "out")
-    first = study.run_study(spec, out, workers=1)
+    out = store.prepare_output(tmp_path / "out")
+    first = runner.run_study(spec, out, workers=1)
     assert (first.total, first.finished, first.failed, first.lost) == (6, 6, 0, 0)
     with sqlite3.connect(out / "results.sqlite") as con:
         columns = [c[1] for c in con.execute("PRAGMA table_info(control_runs)")]
-    assert tuple(columns) == studyio.CONTROL_INPUT_COLUMNS + studyio.CONTROL_OUTPUT_COLUMNS
-    with studyio.ResultStore(out / "results.sqlite") as store:
-        rows = store.rows()
+    assert tuple(columns) == store.CONTROL_INPUT_COLUMNS + store.CONTROL_OUTPUT_COLUMNS
+    with store.ResultStore(out / "results.sqlite") as db:
+        rows = db.rows()
     assert sorted(r["id"] for r in rows) == sorted(r.id for r in spec.runs)
     for r in rows:
         assert r["ok"] and r["error"] is None
@@ -119,7 +120,7 @@ def test_control_study_rows_have_the_stated_columns_and_a_rerun_skips_them(tmp_p
     # On flat ground the flat-ground calibration is the trial's: the same beta, the same hop.
     by = {(r["target_m"], r["method"]): r for r in rows}
     assert by[(2.0, "flat")]["beta_rad_s2"] == by[(2.0, "paper")]["beta_rad_s2"]
-    again = study.run_study(spec, out, workers=1)
+    again = runner.run_study(spec, out, workers=1)
     assert (again.skipped, again.finished) == (6, 0)
 
 
@@ -144,17 +145,17 @@ def test_bad_control_block_is_a_one_line_error_before_any_run(tmp_path, capsys, 
 def test_control_block_and_analysis_come_together(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text("name: c\nparts:\n  - name: p\n    analysis: control\n    terrains: [flat]\n")
-    with pytest.raises(study.StudyError, match="needs a control block"):
-        study.load_study(path)
+    with pytest.raises(StudyError, match="needs a control block"):
+        load_study(path)
     path.write_text("name: c\nparts:\n  - name: p\n    analysis: positions\n    terrains: [flat]\n"
                     "    positions: {random: 2}\n    control: {targets_m: [1.0]}\n")
-    with pytest.raises(study.StudyError, match="only for analysis: control"):
-        study.load_study(path)
+    with pytest.raises(StudyError, match="only for analysis: control"):
+        load_study(path)
 
 
 @pytest.mark.parametrize("name", ["control", "control_full"])
 def test_shipped_control_studies_are_valid(name):
-    s = study.load_study(STUDIES / f"{name}.yaml")
+    s = load_study(STUDIES / f"{name}.yaml")
     assert s.name == name and all(p.analysis == "control" for p in s.parts)
     targets = {r.control["target_m"] for r in s.runs}
     assert min(targets) == 0.5 and max(targets) == 10.0

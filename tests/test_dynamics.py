@@ -7,11 +7,12 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
+from hop_sim.errors import ConfigError
 from hop_sim.model.attitude import normalize, quat_derivative, quat_from_rotvec, rotation_matrix
 from hop_sim.sim.dynamics import angular_momentum_world, energy, jacobi_integral, rhs
 from hop_sim.model.flywheel import BrakeCommand
-from hop_sim.model.gravity import GravityError, PointMassGravity, UniformGravity
-from hop_sim.model.rover import RoverError, RoverModel
+from hop_sim.model.gravity import PointMassGravity, UniformGravity
+from hop_sim.model.rover import RoverModel
 
 RTOL = 1e-10
 ATOL = 1e-12
@@ -334,7 +335,7 @@ def test_com_offset_shifts_the_hull_into_the_body_frame():
     ({"com_offset_m": (0.0, math.inf, 0.0)}, "rover.com_offset_m", "finite"),
 ])
 def test_invalid_rover_parameters_raise_naming_their_key(kwargs, key, allowed):
-    with pytest.raises(RoverError, match=rf"^{key} = .*: .*{allowed}") as info:
+    with pytest.raises(ConfigError, match=rf"^{key} = .*: .*{allowed}") as info:
         RoverModel(**kwargs)
     assert info.value.key == key
     assert isinstance(info.value, ValueError)
@@ -356,6 +357,6 @@ def test_a_flat_body_on_the_triangle_inequality_boundary_is_accepted():
     (lambda: PointMassGravity(30.0, center_m=(1.0, 2.0)), "gravity.center_m"),
 ])
 def test_invalid_gravity_parameters_raise_naming_their_key(make, key):
-    with pytest.raises(GravityError, match=rf"^{key} = .*: must") as info:
+    with pytest.raises(ConfigError, match=rf"^{key} = .*: must") as info:
         make()
     assert info.value.key == key

@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 
 from hop_sim import config, scenario
 from hop_sim.sim.dynamics import STATE_SIZE, angular_momentum_world, rhs
-from hop_sim.sim.flight import CONTACT_TOL_M, MAX_GAP_EVALUATIONS, FlightGrazes, FlightUnresolved, FreeFlight, PointMassFlight, apex_time, clearance_time, first_contact
+from hop_sim.sim.flight import FlightUnresolved, FreeFlight, PointMassFlight
+from hop_sim.sim.flight_events import CONTACT_TOL_M, MAX_GAP_EVALUATIONS, FlightGrazes, apex_time, clearance_time, first_contact
 from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
@@ -151,6 +152,8 @@ def test_a_grazing_edge_is_found_if_it_dips_deeper_than_the_contact_tolerance(de
 class _Skimming:
     """A terrain the hull skims at a picometre, wherever it is: no piece of a flight can be
     cleared by the rate bound unless it is shorter than about 2e-11 s."""
+
+    is_flat = False
 
     def __init__(self) -> None:
         self.gaps = 0
@@ -313,6 +316,8 @@ def test_point_mass_flight_gives_up_at_its_horizon_without_a_touchdown():
     # A terrain the hull never reaches (a pit 1 km deep): the search stops where the centre of
     # mass is two hull radii under z = 0 and leaves the flight to the integrator.
     class Pit:
+        is_flat = False
+
         def gap(self, vertices):
             return float(vertices[:, 2].min()) + 1000.0
 

@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from hop_sim.model.flywheel import RPM, BrakeCommand, FlywheelError, FlywheelSet
+from hop_sim.config import RPM
+from hop_sim.errors import ConfigError
+from hop_sim.model.flywheel import BrakeCommand, FlywheelSet
 
 
 def test_ring_spin_inertia_is_m_r_squared():
@@ -134,7 +136,7 @@ def test_wheels_outside_the_braked_pair_keep_their_spun_up_speeds():
     ({"other_speeds_rad_s": (math.nan, 0.0, 0.0, 0.0, 0.0, 0.0)}, "brake.other_speeds_rad_s"),
 ])
 def test_invalid_brake_parameters_raise_naming_their_key(kwargs, key):
-    with pytest.raises(FlywheelError, match=rf"^{key} = .*: must") as info:
+    with pytest.raises(ConfigError, match=rf"^{key} = .*: must") as info:
         BrakeCommand(**kwargs)
     assert info.value.key == key
     assert isinstance(info.value, ValueError)
@@ -146,5 +148,5 @@ def test_invalid_brake_parameters_raise_naming_their_key(kwargs, key):
     ({"diameter_m": math.nan}, "rover.flywheels.diameter_m"),
 ])
 def test_invalid_flywheel_parameters_raise_naming_their_key(kwargs, key):
-    with pytest.raises(FlywheelError, match=rf"^{key} = .*: must be a finite number > 0"):
+    with pytest.raises(ConfigError, match=rf"^{key} = .*: must be a finite number > 0"):
         FlywheelSet(**kwargs)

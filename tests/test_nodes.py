@@ -95,6 +95,19 @@ def test_a_subscriber_that_starts_after_a_takeoff_still_receives_it(stack, proce
     assert late["v_h"][-1] > 0.0 and late["hop_ids"] == sorted(late["hop_ids"])
 
 
+def test_the_simulator_serves_its_names_with_reliable_streams_and_latched_events(ros_env, processes):
+    sim = processes.start([SIMULATOR], ros_env)
+    _wait_ready(sim, "simulator ready")
+    (graph,) = _client(ros_env, processes, "graph")
+    stream, latched = [["reliable", "volatile"]], [["reliable", "transient_local"]]
+    assert graph["publishers"] == {
+        "/clock": stream, "/rover/state": latched, "/rover/odom": stream,
+        "/rover/contacts": stream, "/rover/marker": latched, "/hop/takeoff": latched,
+        "/hop/touchdown": latched, "/terrain/markers": latched}
+    assert {"/simulator/place_rover", "/simulator/execute_hop/_action/send_goal"} <= set(
+        graph["services"])
+
+
 @pytest.mark.parametrize("exe, args, message", [
     (SIMULATOR, ["-p", "contact.frictoin_mu:=0.3"], "simulator: unknown parameter for node 'simulator': contact.frictoin_mu"),
     (SIMULATOR, ["-p", "contact.poisson_ratio:=0.7"], "simulator: contact.poisson_ratio = 0.7: must be in (0, 0.5)"),

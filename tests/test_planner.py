@@ -1,11 +1,17 @@
-"""The trial-hop planner (paper eqs. 30-31) without ROS: numbers, limits, hop directions."""
+"""The trial-hop planner (paper eqs. 30-31) without ROS: numbers, limits, hop directions, the
+controller's settings and the strategy's decisions the node and the studies share."""
 
 import math
 
+import numpy as np
 import pytest
 
-from hop_sim.control.planner import PlanError, calibrate, choose_direction, plan_hop, wrap_angle
 from hop_sim import config, scenario
+from hop_sim.errors import ConfigError
+from hop_sim.control import strategy
+from hop_sim.control.planner import PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting, wrap_angle, yaw_of
+from hop_sim.control.settings import CONTROLLER_DEFAULTS, Settings
+from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 
 G = 1.0e-4
 OMEGA_F0 = 5000.0 * 2.0 * math.pi / 60.0
@@ -60,3 +66,85 @@ def test_direction_accounts_for_the_rover_yaw():
     pair, sign, planned = choose_direction(math.radians(100.0), yaw_rad=math.radians(90.0))
     assert (pair, sign) == ("y", 1.0)  # body +x now points along terrain +y
     assert math.degrees(planned) == pytest.approx(90.0)
+
+
+def _old_node_yaw(q) -> float:
+    """How the controller node read the yaw before it shared ``yaw_of`` with the studies."""
+    rot = rotation_matrix(q)
+    return math.atan2(rot[1, 0], rot[0, 0])
+
+
+def test_yaw_of_a_level_rover_is_its_rotation_about_z_as_the_rotation_matrix_gives_it():
+    yaws = np.linspace(-math.pi + 1e-3, math.pi - 1e-3, 2001)
+    for yaw in yaws:
+        q = quat_from_rotvec([0.0, 0.0, yaw])
+        assert yaw_of(q) == pytest.approx(yaw, abs=1e-12)
+        assert abs(yaw_of(q) - _old_node_yaw(q)) <= 1e-12
+
+
+def test_yaw_of_a_tilted_rover_is_the_heading_of_its_body_x_axis():
+    rotvecs = np.random.default_rng(12).normal(scale=0.3, size=(500, 3))
+    for q in quat_from_rotvec(rotvecs):
+        x_axis = rotation_matrix(q)[:, 0]
+        assert yaw_of(q) == pytest.approx(math.atan2(x_axis[1], x_axis[0]), abs=1e-12)
+        assert abs(wrap_angle(yaw_of(q) - _old_node_yaw(q))) <= 1e-12
+
+
+def test_the_strategy_reads_the_yaw_from_the_state_quaternion():
+    state = np.zeros(13)
+    state[6:10] = quat_from_rotvec([0.0, 0.0, math.radians(90.0)])
+    assert yaw_of(state[6:10]) == pytest.approx(math.radians(90.0), abs=1e-15)
+    assert strategy.direction(math.radians(100.0), state) == choose_direction(math.radians(100.0),
+                                                                              yaw_of(state[6:10]))
+
+
+def test_controller_defaults_are_the_simulators_where_they_are_the_same_quantity():
+    assert CONTROLLER_DEFAULTS == {
+        "beta_trial_rad_s2": 20.0, "beta_max_rad_s2": 1000.0, "omega_f0_rad_s": 5000.0 * 2.0 * math.pi / 60.0,
+        "t_c_s": 0.05, "g_m_s2": 1.0e-4, "calibration_radius_m": 1.0, "hop_timeout_s": 120.0, "method": "paper"}
+    assert CONTROLLER_DEFAULTS["omega_f0_rad_s"] == config.DEFAULTS["brake.omega_f0_rad_s"]
+    assert CONTROLLER_DEFAULTS["t_c_s"] == config.DEFAULTS["brake.t_c_s"]
+    assert CONTROLLER_DEFAULTS["g_m_s2"] == config.DEFAULTS["gravity.g_m_s2"]
+    settings = Settings()
+    assert {key: getattr(settings, key) for key in CONTROLLER_DEFAULTS} == CONTROLLER_DEFAULTS
+    assert settings.follow == "touchdown"
+
+
+@pytest.mark.parametrize("override, message", [
+    ({"beta_trial_rad_s2": 0.0}, "beta_trial_rad_s2 = 0.0: must be a finite number > 0"),
+    ({"g_m_s2": -1.0}, "g_m_s2 = -1.0: must be a finite number > 0"),
+    ({"hop_timeout_s": math.inf}, "hop_timeout_s = inf: must be a finite number > 0"),
+    ({"method": "bogus"}, "method = 'bogus': must be one of paper, shooting"),
+    ({"follow": "takeoff"}, "follow = 'takeoff': must be touchdown or rest"),
+])
+def test_settings_out_of_range_are_one_line_naming_the_parameter(override, message):
+    with pytest.raises(ConfigError, match=f"^{message}$".replace("(", r"\(").replace(")", r"\)")):
+        Settings(**override)
+
+
+@pytest.mark.parametrize("method, target, match", [
+    ("bogus", 1.0, "available methods are paper, shooting"), ("paper", -1.0, "must be a finite number > 0"),
+    ("shooting", math.nan, "must be a finite number > 0"), ("paper", math.inf, "must be a finite number > 0"),
+])
+def test_a_request_the_planner_cannot_take_is_refused_before_any_trial_hop(method, target, match):
+    with pytest.raises(PlanError, match=match):
+        strategy.check_request(method, target)
+
+
+def test_a_trial_is_needed_without_a_calibration_or_beyond_its_radius():
+    settings = Settings(calibration_radius_m=1.0)
+    cal = _calibration()
+    assert strategy.needs_trial(None, 0.0, 0.0, settings)
+    assert not strategy.needs_trial(cal, 0.6, 0.8, settings)
+    assert strategy.needs_trial(cal, 0.6, 0.81, settings)
+
+
+def test_the_strategys_plan_is_eq_31_or_shooting_from_the_rover_at_the_trials_height():
+    settings = Settings()
+    cal = calibrate(0.0065, 20.0, math.radians(60.0), 0.1, 0.2, 0.15)
+    gravity = scenario.gravity_from_config(config.merge({}))
+    assert strategy.plan("paper", 2.0, cal, gravity, settings, 0.3, (0.5, 0.5)) == plan_hop(
+        2.0, cal, settings.g_m_s2, settings.beta_max_rad_s2, settings.omega_f0_rad_s, settings.t_c_s)
+    assert strategy.plan("shooting", 2.0, cal, gravity, settings, 0.3, (0.5, -0.5)) == plan_hop_shooting(
+        2.0, cal, gravity, settings.beta_max_rad_s2, settings.omega_f0_rad_s, settings.t_c_s, 0.3,
+        position_m=(0.5, -0.5, 0.15))

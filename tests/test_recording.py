@@ -226,7 +226,9 @@ def _write_replay_fixture(path: pathlib.Path, count: int, spacing_ns: int,
     from rclpy.serialization import serialize_message
 
     from hop_msgs.msg import RoverState, TakeoffEvent
-    from hop_sim.ros.recorder import McapRecording, message_definition, offered_qos
+    from hop_sim.bag.definitions import message_definition
+    from hop_sim.bag.qos import offered_qos
+    from hop_sim.bag.writer import McapRecording
     from rosgraph_msgs.msg import Clock
 
     latched = offered_qos(QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -280,7 +282,7 @@ def test_schema_text_lists_every_dependency_once_and_both_standard_parsers_accep
     from mcap_ros2._dynamic import generate_dynamic
     from rosbags.typesys import get_types_from_msg
 
-    from hop_sim.ros.recorder import SEPARATOR, message_definition
+    from hop_sim.bag.definitions import SEPARATOR, message_definition
 
     text = message_definition("hop_msgs/msg/ContactArray")
     root, *blocks = text.split(SEPARATOR + "\n")
@@ -300,7 +302,7 @@ def test_schema_text_lists_every_dependency_once_and_both_standard_parsers_accep
 
 
 def test_dependencies_skip_primitives_arrays_bounded_strings_and_constants():
-    from hop_sim.ros.recorder import message_dependencies
+    from hop_sim.bag.definitions import message_dependencies
 
     text = """# a comment naming geometry_msgs/Point
 uint8 MODE_A=1        # constant
@@ -318,7 +320,7 @@ geometry_msgs/Point origin
 
 
 def test_log_time_is_simulation_time_when_clock_is_published_and_receive_time_without():
-    from hop_sim.ros.recorder import LogTimeBase
+    from hop_sim.bag.writer import LogTimeBase
 
     with_clock = LogTimeBase(clock_wait_ns=500)
     assert with_clock.stamp("/hop/takeoff", b"a", receive_ns=10_000) == []
@@ -346,7 +348,8 @@ def test_a_copy_taken_after_a_flush_is_a_valid_mcap_holding_every_flushed_messag
     from rclpy.serialization import serialize_message
 
     from hop_msgs.msg import TakeoffEvent
-    from hop_sim.ros.recorder import McapRecording, message_definition
+    from hop_sim.bag.definitions import message_definition
+    from hop_sim.bag.writer import McapRecording
 
     path, snapshot = tmp_path / "live.mcap", tmp_path / "snapshot.mcap"
     with McapRecording(path) as recording:
@@ -428,3 +431,11 @@ def test_replay_rejects_a_rate_that_is_not_positive(ros_env, tmp_path):
     _write_replay_fixture(path, count=2, spacing_ns=10_000_000)
     result = _hop(ros_env, "replay", str(path), "--rate", "0")
     assert result.returncode == 2 and "--rate must be a positive number" in result.stderr
+
+
+def test_the_mcap_layer_and_the_hop_parser_load_without_rclpy(python):
+    code = ("import sys, hop_sim.bag.definitions, hop_sim.bag.qos, hop_sim.bag.reader, "
+            "hop_sim.bag.writer, hop_sim.cli; hop_sim.cli.build_parser(); "
+            "assert 'rclpy' not in sys.modules, 'rclpy loaded'")
+    result = subprocess.run([python, "-c", code], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr

@@ -16,16 +16,21 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hop_sim.report import analysis
 from hop_sim import cli, config, scenario
-from hop_sim.study import runner as study, store as studyio
+from hop_sim.report.analyze import analyze
+from hop_sim.report.paper import PAPER_TABLE2
+from hop_sim.report.part import rock_size_cm, terrain_label
+from hop_sim.report.stats import (anova_from_summary, group_stats, one_way_anova, proportional_fit, spearman,
+                                  strictly_monotonic, tukey_fences)
+from hop_sim.study import runner, store
+from hop_sim.study.spec import Study, load_study
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "config" / "studies"
 HOP = ROOT / "ros2_ws" / "install" / "hop_sim" / "lib" / "hop_sim" / "hop"
 TAKEOFF_YAML = ROOT / "config" / "takeoff.yaml"
 # Row fields that depend on where and when a run ran, not on its inputs.
-MACHINE = set(studyio.MACHINE_COLUMNS)
+MACHINE = set(store.MACHINE_COLUMNS)
 
 
 def _hop_study(processes, *args: str) -> subprocess.Popen:
@@ -38,8 +43,8 @@ def _finish(proc: subprocess.Popen, timeout: float = 120.0) -> tuple[int, str, s
 
 
 def _rows(out: pathlib.Path) -> list[dict]:
-    with studyio.ResultStore(out / "results.sqlite") as store:
-        return store.rows()
+    with store.ResultStore(out / "results.sqlite") as db:
+        return db.rows()
 
 
 def _count(db: pathlib.Path) -> int:
@@ -55,8 +60,8 @@ def _count(db: pathlib.Path) -> int:
 def test_range_without_outliers_uses_tukey_fences_at_1_5_iqr():
     values = [1, 2, 3, 4, 5, 6, 7, 8, 9, 100]
     # numpy's linear quartiles: Q1 = 3.25, Q3 = 7.75, IQR = 4.5 -> fences -3.5 and 14.5.
-    assert analysis.tukey_fences(values) == pytest.approx((-3.5, 14.5))
-    g = analysis.group_stats("g", values)
+    assert tukey_fences(values) == pytest.approx((-3.5, 14.5))
+    g = group_stats("g", values)
     assert (g.n, g.outliers) == (10, 1)
     assert g.range_without_outliers == pytest.approx(8.0)
     assert g.mean == pytest.approx(14.5)
@@ -64,7 +69,7 @@ def test_range_without_outliers_uses_tukey_fences_at_1_5_iqr():
 
 def test_group_standard_deviation_is_the_sample_one():
     # sum of squared deviations from the mean 5 is 32; the sample variance is 32 / 7.
-    g = analysis.group_stats("g", [2, 4, 4, 4, 5, 5, 7, 9])
+    g = group_stats("g", [2, 4, 4, 4, 5, 5, 7, 9])
     assert g.std == pytest.approx(math.sqrt(32 / 7), rel=1e-12)
     # Q1 = 4, Q3 = 5.5: fences 1.75 and 7.75 leave out 9, so the range is 7 - 2.
     assert (g.range_without_outliers, g.outliers) == (pytest.approx(5.0), 1)
@@ -73,7 +78,7 @@ def test_group_standard_deviation_is_the_sample_one():
 def test_one_way_anova_matches_hand_computed_sums_and_scipy():
     groups = [[1, 2, 3], [4, 5, 6], [7, 8, 9]]
     # Means 2, 5, 8; grand mean 5: SS_b = 3 (9 + 0 + 9) = 54, SS_w = 3 x 2 = 6, F = (54/2) / (6/6) = 27.
-    a = analysis.one_way_anova(groups)
+    a = one_way_anova(groups)
     assert (a.ss_b, a.ss_w, a.df_b, a.df_w) == (pytest.approx(54.0), pytest.approx(6.0), 2, 6)
     assert a.f == pytest.approx(27.0)
     assert a.eta2 == pytest.approx(0.9)
@@ -86,8 +91,8 @@ def test_one_way_anova_matches_hand_computed_sums_and_scipy():
 def test_anova_from_summary_statistics_equals_anova_of_the_data():
     rng = np.random.default_rng(3)
     groups = [rng.normal(m, s, n) for m, s, n in ((1.0, 0.5, 30), (1.3, 0.7, 45), (0.8, 0.4, 25), (1.1, 0.6, 60))]
-    raw = analysis.one_way_anova(groups)
-    summary = analysis.anova_from_summary([g.mean() for g in groups], [g.std(ddof=1) for g in groups],
+    raw = one_way_anova(groups)
+    summary = anova_from_summary([g.mean() for g in groups], [g.std(ddof=1) for g in groups],
                                           [len(g) for g in groups])
     for name in ("ss_b", "ss_w", "f", "p", "eta2", "grand_mean"):
         assert getattr(summary, name) == pytest.approx(getattr(raw, name), rel=1e-10), name
@@ -95,8 +100,8 @@ def test_anova_from_summary_statistics_equals_anova_of_the_data():
 
 
 def test_anova_from_the_papers_table2_reproduces_its_f_p_and_eta2():
-    t = analysis.PAPER_TABLE2
-    a = analysis.anova_from_summary([v[0] for v in t.values()], [v[1] for v in t.values()], [100] * 6)
+    t = PAPER_TABLE2
+    a = anova_from_summary([v[0] for v in t.values()], [v[1] for v in t.values()], [100] * 6)
     assert (a.groups, a.n_total, a.df_b, a.df_w) == (6, 600, 5, 594)
     assert a.grand_mean == pytest.approx(0.0147, abs=5e-5)
     assert a.ss_b == pytest.approx(0.0115, rel=0.01)
@@ -110,24 +115,24 @@ def test_anova_from_the_papers_table2_reproduces_its_f_p_and_eta2():
 
 
 def test_proportional_fit_gives_k_and_r2_by_hand():
-    k, r2 = analysis.proportional_fit([1, 2, 3], [2, 4, 7])
+    k, r2 = proportional_fit([1, 2, 3], [2, 4, 7])
     # k = sum x y / sum x^2 = 31/14; residuals -3/14, -6/14, 5/14; SS_tot about the mean 13/3 = 38/3.
     assert k == pytest.approx(31 / 14)
     assert r2 == pytest.approx(1 - (70 / 196) / (38 / 3))
-    assert analysis.proportional_fit([1, 2, 4], [3, 6, 12]) == pytest.approx((3.0, 1.0))
+    assert proportional_fit([1, 2, 4], [3, 6, 12]) == pytest.approx((3.0, 1.0))
 
 
 def test_monotonic_and_spearman_helpers():
-    assert analysis.strictly_monotonic([1, 2, 5]) and analysis.strictly_monotonic([3, 1, 0])
-    assert not analysis.strictly_monotonic([1, 3, 2])
-    assert analysis.spearman([1, 2, 3, 4], [1, 3, 2, 4]) == pytest.approx(0.8)
-    assert math.isnan(analysis.spearman([1, 2, 3], [5, 5, 5]))
+    assert strictly_monotonic([1, 2, 5]) and strictly_monotonic([3, 1, 0])
+    assert not strictly_monotonic([1, 3, 2])
+    assert spearman([1, 2, 3, 4], [1, 3, 2, 4]) == pytest.approx(0.8)
+    assert math.isnan(spearman([1, 2, 3], [5, 5, 5]))
 
 
 # --- study files --------------------------------------------------------------------------
 
 def test_paper_study_is_spec_5_exactly():
-    paper = study.load_study(STUDIES / "paper.yaml")
+    paper = load_study(STUDIES / "paper.yaml")
     rocks = ["rocks_1_2cm", "rocks_3_4cm", "rocks_5_6cm", "rocks_7_8cm", "rocks_9_10cm", "rocks_11_12cm"]
     mus = [round(0.15 + 0.1 * i, 2) for i in range(13)]
     assert len(paper.runs) == 678 and len({r.id for r in paper.runs}) == 678
@@ -146,12 +151,12 @@ def test_paper_study_is_spec_5_exactly():
     cfg = mc[0].config
     assert (cfg["brake.pair"], cfg["brake.beta_rad_s2"], cfg["brake.t_c_s"], cfg["gravity.g_m_s2"]) == ("y", 104.72, 0.05, 1e-4)
     assert cfg["brake.omega_f0_rad_s"] == pytest.approx(5000 * 2 * math.pi / 60)
-    assert [r.id for r in study.load_study(STUDIES / "paper.yaml").runs] == [r.id for r in paper.runs]
+    assert [r.id for r in load_study(STUDIES / "paper.yaml").runs] == [r.id for r in paper.runs]
 
 
 @pytest.mark.parametrize("name", ["brake_duration", "beta", "youngs_modulus", "friction", "smoke"])
 def test_shipped_study_files_are_valid(name):
-    s = study.load_study(STUDIES / f"{name}.yaml")
+    s = load_study(STUDIES / f"{name}.yaml")
     assert s.name == name and 0 < len(s.runs) <= 30
 
 
@@ -201,7 +206,7 @@ def test_unwritable_output_folder_is_a_one_line_error_with_exit_code_2(tmp_path,
 
 
 def test_unreachable_scheduler_is_a_one_line_error_with_exit_code_2(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(study, "SCHEDULER_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT_S", 2.0)
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]   # bound, not listening: nothing answers there
@@ -213,7 +218,7 @@ def test_unreachable_scheduler_is_a_one_line_error_with_exit_code_2(tmp_path, ca
 
 def test_progress_bar_shows_count_rate_and_eta():
     stream = io.StringIO()
-    bar = study.Progress(10, stream=stream)
+    bar = runner.Progress(10, stream=stream)
     for _ in range(10):
         bar.update(True)
     lines = stream.getvalue().splitlines()
@@ -240,7 +245,7 @@ def test_smoke_study_runs_stores_exports_and_reports(local_smoke):
     assert (summary["runs"], summary["finished"], summary["failed"], summary["lost"]) == (7, 7, 0, 0)
     assert summary["takeoffs_per_s"] > 0
     rows = _rows(out)
-    spec = study.load_study(STUDIES / "smoke.yaml")
+    spec = load_study(STUDIES / "smoke.yaml")
     assert sorted(r["id"] for r in rows) == sorted(r.id for r in spec.runs)
     assert all(r["ok"] and r["error"] is None and r["rhs_evaluations"] > 0 and r["wall_time_s"] > 0 for r in rows)
     csv_lines = (out / "results.csv").read_text().splitlines()
@@ -266,7 +271,7 @@ def test_dask_scheduler_gives_the_same_rows_as_the_local_default(local_smoke, pr
 
     local_out, _ = local_smoke
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
-                      scheduler_kwargs=study.LOOPBACK_HTTP) as cluster, Client(cluster) as client:
+                      scheduler_kwargs=runner.LOOPBACK_HTTP) as cluster, Client(cluster) as client:
         address = cluster.scheduler_address
         assert address.startswith("tcp://127.0.0.1:")
         assert all(w.startswith("tcp://127.0.0.1:") for w in client.scheduler_info()["workers"])
@@ -328,13 +333,13 @@ def test_interrupted_study_reruns_to_the_end_without_losing_or_repeating_a_run(t
     assert summary["skipped"] == len(first) and summary["finished"] == total - len(first)
     rows = _rows(out)
     assert len(rows) == total == len({r["id"] for r in rows})
-    assert {r["id"] for r in rows} == {r.id for r in study.load_study(path).runs}
+    assert {r["id"] for r in rows} == {r.id for r in load_study(path).runs}
     assert all(r["finished_utc"] == first[r["id"]] for r in rows if r["id"] in first)
 
 
 # --- the report, from synthetic rows ----------------------------------------------------------
 
-def _synthetic_rows(spec: study.Study, outputs) -> list[dict]:
+def _synthetic_rows(spec: Study, outputs) -> list[dict]:
     """Rows of every run of ``spec`` with the outputs ``outputs(run)`` gives (v_h, theta_h, time)."""
     rows = []
     for run in spec.runs:
@@ -347,19 +352,19 @@ def _synthetic_rows(spec: study.Study, outputs) -> list[dict]:
 
 
 def test_report_sets_table2_and_anova_beside_the_papers_and_judges_from_the_data(tmp_path):
-    spec = study.load_study(STUDIES / "paper.yaml")
+    spec = load_study(STUDIES / "paper.yaml")
     rng = np.random.default_rng(0)
     draws = {}
 
     def paper_like(run):
         mu = run.config["contact.friction_mu"]
         if run.part == "friction_sweep":   # the angle law exactly, speed falling with rock size
-            return 0.05 - 0.001 * analysis.rock_size_cm(run.config) - 0.001 * mu, math.atan2(1.0, mu), 0.1 - 0.01 * mu
-        mean, std, _ = analysis.PAPER_TABLE2[run.terrain]
+            return 0.05 - 0.001 * rock_size_cm(run.config) - 0.001 * mu, math.atan2(1.0, mu), 0.1 - 0.01 * mu
+        mean, std, _ = PAPER_TABLE2[run.terrain]
         draws.setdefault(run.terrain, []).append(rng.normal(mean, std))
         return draws[run.terrain][-1], math.atan2(1.0, mu) + rng.normal(0.0, 0.002), 0.1
 
-    summary = analysis.analyze(spec, _synthetic_rows(spec, paper_like), tmp_path)
+    summary = analyze(spec, _synthetic_rows(spec, paper_like), tmp_path)
     report = (tmp_path / "report.md").read_text()
     mc = summary["parts"]["monte_carlo"]
     ref = stats.f_oneway(*draws.values())
@@ -367,8 +372,8 @@ def test_report_sets_table2_and_anova_beside_the_papers_and_judges_from_the_data
     assert mc["anova_from_summary"]["f"] == pytest.approx(ref.statistic, rel=1e-9)
     assert mc["claims"] == {"angle_law": True, "significant": True, "positions_dominate": True,
                             "means_closer_than_ranges": True, "no_monotonic_size_relation": True}
-    for preset, (mean, _, _) in analysis.PAPER_TABLE2.items():
-        assert f"| {analysis.terrain_label(preset)} | 100 | {np.mean(draws[preset]):.4f} |" in report
+    for preset, (mean, _, _) in PAPER_TABLE2.items():
+        assert f"| {terrain_label(preset)} | 100 | {np.mean(draws[preset]):.4f} |" in report
         assert f"| {mean:.4f} |" in report
     sweep = summary["parts"]["friction_sweep"]
     assert sweep["angle_law"]["holds"] and sweep["monotonic_in_size_at_mu"] == sorted({r.config["contact.friction_mu"] for r in spec.runs})
@@ -378,10 +383,10 @@ def test_report_sets_table2_and_anova_beside_the_papers_and_judges_from_the_data
 
 
 def test_report_says_when_the_terrains_do_not_differ(tmp_path):
-    spec = study.load_study(STUDIES / "paper.yaml")
+    spec = load_study(STUDIES / "paper.yaml")
     rng = np.random.default_rng(1)
     spec = dataclasses.replace(spec, parts=spec.parts[1:], runs=tuple(r for r in spec.runs if r.part == "monte_carlo"))
     rows = _synthetic_rows(spec, lambda run: (rng.normal(0.015, 0.008), math.radians(60.0), 0.1))
-    mc = analysis.analyze(spec, rows, tmp_path)["parts"]["monte_carlo"]
+    mc = analyze(spec, rows, tmp_path)["parts"]["monte_carlo"]
     assert mc["claims"]["significant"] is False and mc["claims"]["angle_law"] is False
     assert mc["anova"]["p"] > 1e-3

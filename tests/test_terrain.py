@@ -14,7 +14,10 @@ from hop_sim import cli, config, scenario
 from hop_sim.model.attitude import rotation_matrix
 from hop_sim.model.contact import ContactParams, contact_wrench
 from hop_sim.model.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
-from hop_sim.model.terrain import GROUND_ID, PRESETS, SHAPES, SPHERE_SUBDIVISIONS, FlatTerrain, RockFieldSpec, export_terrain_mesh, make_terrain, rock_sizes, settled_state, terrain_mesh
+from hop_sim.model.mesh import export_terrain_mesh, terrain_mesh
+from hop_sim.model.rockfield import PRESETS, SHAPES, SPHERE_SUBDIVISIONS, RockFieldSpec, rock_sizes
+from hop_sim.model.terrain import GROUND_ID, FlatTerrain, make_terrain
+from hop_sim.sim.placement import settled_state
 
 CUBE = ConvexPolyhedron.cube(0.2)
 ROCK_PRESETS = [name for name, bin_m in PRESETS.items() if bin_m is not None]
@@ -271,7 +274,7 @@ def test_top_height_near_bounds_every_rock_within_the_radius(coarse):
 
 def test_settled_rover_on_flat_ground_sinks_mg_over_cl_a():
     sc = scenario.build(config.load())
-    y = settled_state(sc, 0.3, -0.2, 0.7)
+    y = settled_state(sc.simulation, 0.3, -0.2, 0.7)
     sim = sc.simulation
     assert np.linalg.norm(y[3:6]) < 1e-6 and sim.gap(y) < 0.0
     assert y[0:2] == pytest.approx([0.3, -0.2], abs=1e-12)
@@ -282,7 +285,7 @@ def test_rover_settled_at_a_random_position_on_rocks_is_at_rest_in_contact_held_
     sc = scenario.build(config.load(overrides=["terrain.preset=rocks_1_2cm", "terrain.seed=2"]))
     sim = sc.simulation
     x, y, yaw = np.random.default_rng(8).uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 2 * math.pi])
-    state = settled_state(sc, x, y, yaw)
+    state = settled_state(sc.simulation, x, y, yaw)
     assert np.linalg.norm(state[3:6]) + sim.hull_radius_m * np.linalg.norm(state[10:13]) < 1e-6
     assert sim.gap(state) < 0.0
     assert np.hypot(state[0] - x, state[1] - y) < 0.02
@@ -325,7 +328,7 @@ def test_gap_of_a_rover_deep_below_the_ground_is_negative():
 
 
 def test_pivot_is_none_over_the_supports_and_otherwise_the_nearest_edge_turning_the_com_down():
-    from hop_sim.model.terrain import _pivot
+    from hop_sim.sim.placement import _pivot
     tri = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
     assert _pivot(np.array([0.2, 0.2, 0.5]), tri) is None
     # Beyond the hypotenuse: the pivot line is that edge, turned so the centre of mass drops.
@@ -368,7 +371,7 @@ def test_quasi_static_settling_ends_in_static_equilibrium_without_integrating(pr
     for x, y, yaw in rng.uniform([-0.7, -0.7, 0.0], [0.7, 0.7, 2 * math.pi], (6, 3)):
         monkeypatch.setattr(sim, "settle", no_dynamics)
         try:
-            state = settled_state(sc, x, y, yaw)
+            state = settled_state(sc.simulation, x, y, yaw)
         except AssertionError:
             continue  # a start the quasi-static path hands over (checked elsewhere)
         rested += 1
@@ -386,7 +389,7 @@ def test_quasi_static_settling_ends_in_static_equilibrium_without_integrating(pr
 def test_settling_off_the_terrain_raises_naming_the_start_key(x, y, key):
     sc = scenario.build(config.load(overrides=["terrain.preset=rocks_11_12cm"]))
     with pytest.raises(ValueError, match=key):
-        settled_state(sc, x, y, 0.0)
+        settled_state(sc.simulation, x, y, 0.0)
 
 
 # --- meshes -----------------------------------------------------------------------------------

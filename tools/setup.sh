@@ -49,11 +49,12 @@ UNDERLAY
   rm -f "$ws/install/.hop-sources"
 fi
 
-# --symlink-install links the Python sources into the install space, so only build inputs
-# (manifests, setup files, interface definitions) call for a rebuild.
-src_hash="$( (cd "$root" && find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg \
+# --symlink-install links the Python sources and config/*.yaml into the install space, so only
+# build inputs (manifests, setup files, interface definitions) and the names of the config
+# files (a new or removed one changes the links) call for a rebuild.
+src_hash="$( (cd "$root" && { find src -type f \( -name package.xml -o -name setup.py -o -name setup.cfg \
   -o -name CMakeLists.txt -o -name '*.msg' -o -name '*.srv' -o -name '*.action' -o -path '*/resource/*' \) \
-  | LC_ALL=C sort | xargs sha256sum) | sha256sum | cut -d' ' -f1)"
+  | LC_ALL=C sort | xargs sha256sum; find config -name '*.yaml' | LC_ALL=C sort; }) | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$ws/install/.hop-sources" 2>/dev/null)" != "$src_hash" ]; then
   echo "setup: colcon build in $ws"
   mkdir -p "$ws"
@@ -69,8 +70,9 @@ if [ "$(cat "$ws/install/.hop-sources" 2>/dev/null)" != "$src_hash" ]; then
 fi
 
 # The Numba kernels compile on first use; doing it here keeps that out of the first run.
-kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/model/overlap.py" "$root/src/hop_sim/hop_sim/model/contact.py" \
-  "$root/src/hop_sim/hop_sim/model/attitude.py" "$root/src/hop_sim/hop_sim/sim/dynamics.py" \
+kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/model/overlap.py" "$root/src/hop_sim/hop_sim/model/separation.py" \
+  "$root/src/hop_sim/hop_sim/model/contact.py" "$root/src/hop_sim/hop_sim/model/attitude.py" \
+  "$root/src/hop_sim/hop_sim/sim/dynamics.py" \
   "$root/tools/warm_kernels.py" "$venv/.hop-requirements")"
 if [ "$(cat "$venv/.hop-kernels" 2>/dev/null)" != "$kernel_hash" ]; then
   echo "setup: compiling the contact and dynamics kernels (Numba, once)"

@@ -1,5 +1,6 @@
-"""Compile and cache the Numba kernels of hop_sim (contact geometry, gap, contact wrench,
-equations of motion).
+"""Compile and cache the Numba kernels of hop_sim (contact geometry, model/overlap.py; the rock
+field's queries and gap, model/separation.py; the contact wrench, model/contact.py; attitude and
+equations of motion, model/attitude.py and sim/dynamics.py).
 
 Run by tools/setup.sh when the kernel sources change, so that the first take-off on rocks, in
 the tests or a demo, loads machine code instead of compiling it (about 20 s once). It goes
@@ -19,11 +20,11 @@ def main() -> int:
     start = time.perf_counter()
     from hop_sim import config, scenario
     from hop_sim.model.geometry import ConvexPolyhedron, polyhedron_contact_elements
-    from hop_sim.model.terrain import settled_state
+    from hop_sim.sim.placement import settled_state
 
     sc = scenario.build(config.load(overrides=["terrain.preset=rocks_11_12cm"]))
     sim = sc.simulation
-    rest = settled_state(sc, 0.0, 0.0, 0.0)
+    rest = settled_state(sim, 0.0, 0.0, 0.0)
     sim.contact_state(rest)
     sim.gap(rest)
     sim.run(rest, sc.brake, follow="takeoff")

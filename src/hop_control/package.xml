@@ -7,11 +7,12 @@
   <maintainer email="maintainers@hop-stack.org">hop stack maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- The planner the node serves is hop_sim.control; its numerics (numpy, scipy) are
+       hop_sim's dependencies, declared there. -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>hop_msgs</exec_depend>
   <exec_depend>hop_sim</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
 
   <export>
     <build_type>ament_python</build_type>

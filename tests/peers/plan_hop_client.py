@@ -1,10 +1,12 @@
 """A separate ROS 2 process for the node tests; prints one JSON line per step.
 
-    plan_hop_client.py plan D [execute] [using NAME] ... | method NAME | takeoffs
+    plan_hop_client.py plan D [execute] [using NAME] ... | method NAME | takeoffs | graph
 
 `plan D [execute] [using NAME]`: call /plan_hop with target D (m), with planner NAME if given;
 `method NAME`: call with target 1 m and that method; `takeoffs`: subscribe to /hop/takeoff
-(transient_local) and report what arrives within 5 s.
+(transient_local) and report what arrives within 5 s; `graph`: wait until each simulator
+topic has a publisher, then report the publishers' reliability and durability per topic and
+the service names in the graph.
 """
 
 import json
@@ -21,6 +23,21 @@ from hop_msgs.srv import PlanHop
 
 EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+SIMULATOR_TOPICS = ("/clock", "/rover/state", "/rover/odom", "/rover/contacts", "/rover/marker",
+                    "/hop/takeoff", "/hop/touchdown", "/terrain/markers")
+
+
+def graph(node: Node) -> dict:
+    deadline = time.monotonic() + 20.0
+    while (time.monotonic() < deadline
+           and not all(node.get_publishers_info_by_topic(t) for t in SIMULATOR_TOPICS)):
+        rclpy.spin_once(node, timeout_sec=0.1)
+    offers = {t: [[i.qos_profile.reliability.name.lower(), i.qos_profile.durability.name.lower()]
+                  for i in node.get_publishers_info_by_topic(t)] for t in SIMULATOR_TOPICS}
+    return {"publishers": offers,
+            "services": sorted(name for name, _ in node.get_service_names_and_types())}
 
 
 def _nan_safe(value: float):
@@ -55,6 +72,10 @@ def main(argv: list[str]) -> None:
                     rclpy.spin_once(node, timeout_sec=0.1)
                 print(json.dumps({"count": len(got), "v_h": [m.v_h for m in got],
                                   "hop_ids": [m.hop_id for m in got]}), flush=True)
+                i += 1
+                continue
+            if word == "graph":
+                print(json.dumps(graph(node)), flush=True)
                 i += 1
                 continue
             if not client.wait_for_service(timeout_sec=20.0):

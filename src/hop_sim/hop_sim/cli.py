@@ -13,9 +13,9 @@ import platform
 import sys
 
 import hop_sim
+from hop_sim import share
 
-CONFIG_DIR = pathlib.Path(__file__).resolve().parents[3] / "config"
-DEFAULT_TAKEOFF_CONFIG = CONFIG_DIR / "takeoff.yaml"
+DEFAULT_TAKEOFF_CONFIG = share.config_file("takeoff.yaml")
 
 
 class UsageError(Exception):
@@ -121,7 +121,8 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
-    from hop_sim.ros.recorder import RecordingError, record
+    from hop_sim.bag.errors import RecordingError
+    from hop_sim.ros.recorder import record
 
     try:
         return record(args.out, args.topics)
@@ -130,7 +131,8 @@ def _cmd_record(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from hop_sim.ros.replayer import ReplayError, run
+    from hop_sim.bag.errors import ReplayError
+    from hop_sim.ros.replayer import run
 
     try:
         return run(args.file, rate=args.rate, loop=args.loop, topics=args.topics,
@@ -145,9 +147,10 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hop_sim import config, scenario
-    from hop_sim.model import terrain
+    from hop_sim.model.mesh import MESH_FORMATS, export_terrain_mesh
+    from hop_sim.model.rockfield import SHAPES
 
-    if args.export is not None and args.export.suffix.lower().lstrip(".") not in terrain.MESH_FORMATS:
+    if args.export is not None and args.export.suffix.lower().lstrip(".") not in MESH_FORMATS:
         raise UsageError(f"--export {args.export}: unsupported mesh format (use .stl, .obj or .glb)")
     overrides = [f"terrain.preset={args.preset}", *args.set]
     if args.seed is not None:
@@ -165,10 +168,10 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
         d = built.diameters_m
         summary.update(size_m=built.spec.size_m, d_min_m=float(d.min()), d_median_m=float(np.median(d)),
                        d_max_m=float(d.max()), max_top_m=float(built.tops_m.max()),
-                       shapes={name: int(np.count_nonzero(built.kinds == i)) for i, name in enumerate(terrain.SHAPES)})
+                       shapes={name: int(np.count_nonzero(built.kinds == i)) for i, name in enumerate(SHAPES)})
     if args.export is not None:
         try:
-            mesh = terrain.export_terrain_mesh(built, args.export)
+            mesh = export_terrain_mesh(built, args.export)
         except OSError as exc:
             raise UsageError(f"--export {args.export}: cannot write ({exc.strerror})") from None
         summary["export"] = {"path": str(args.export), "triangles": len(mesh.faces)}
@@ -190,60 +193,31 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    import signal
-
-    from hop_sim.report import analysis
-    from hop_sim.study import runner as study, store as studyio
+    from hop_sim.report.analyze import json_default
+    from hop_sim.study import pipeline
+    from hop_sim.study.spec import StudyError
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
     if args.workers is not None and args.scheduler is not None:
         raise UsageError("--workers: the scheduler's cluster has its own workers; give --workers or --scheduler")
     try:
-        spec = study.load_study(args.file)
-        out = study.prepare_output(args.out if args.out is not None else spec.output)
-    except study.StudyError as exc:
+        report = pipeline.run_and_report(args.file, args.out, workers=args.workers, scheduler=args.scheduler,
+                                         progress=not args.json)
+    except StudyError as exc:
         raise UsageError(str(exc)) from None
-
-    def stop(signum, frame):
-        raise KeyboardInterrupt
-
-    # SIGTERM ends the study like Ctrl-C: the cluster is shut down, finished rows are kept. So
-    # does SIGINT even where it was inherited as ignored (a study started in the background of
-    # a non-interactive shell).
-    previous = signal.signal(signal.SIGTERM, stop)
-    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        outcome = study.run_study(spec, out, workers=args.workers, scheduler=args.scheduler, progress=not args.json)
-    except study.StudyError as exc:
-        raise UsageError(str(exc)) from None
-    except KeyboardInterrupt:
-        with studyio.ResultStore(out / "results.sqlite") as store:
-            done = len(store.finished_ids() & {run.id for run in spec.runs})
-        print(f"hop: study {spec.name} interrupted: {done} of {len(spec.runs)} runs are in "
-              f"{out / 'results.sqlite'}; the same command finishes the rest", file=sys.stderr)
+    except pipeline.Interrupted as exc:
+        print(f"hop: {exc}", file=sys.stderr)
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        signal.signal(signal.SIGINT, previous_int)
-    rows = analysis.load_rows(out, [run.id for run in spec.runs])
-    csv_path = studyio.export_csv(rows, out / "results.csv", spec.varied_keys)
-    if any("method" in r for r in rows):
-        studyio.export_control_csv(rows, out / "control.csv")
-    summary = analysis.analyze(spec, rows, out, outcome)
+    outcome, out = report.outcome, report.out
     if args.json:
-        print(json.dumps({"study": spec.name, "out": str(out), "runs": outcome.total, "skipped": outcome.skipped,
-                          "finished": outcome.finished, "failed": outcome.failed, "lost": outcome.lost,
-                          "wall_time_s": outcome.wall_time_s, "takeoffs_per_s": outcome.takeoffs_per_s,
-                          "results": str(out / "results.sqlite"), "csv": str(csv_path),
-                          "report": summary["report"], "figures": summary["figures"],
-                          "parts": summary["parts"]}, default=analysis.json_default))
+        print(json.dumps(report.as_json(), default=json_default))
     else:
-        print(f"study {spec.name}: {outcome.total} runs, {outcome.skipped} already finished, {outcome.finished} run now "
-              f"({outcome.failed} failed, {outcome.lost} lost) in {outcome.wall_time_s:.1f} s "
-              f"({outcome.takeoffs_per_s:.2f} take-offs/s)")
-        print(f"results: {out / 'results.sqlite'}, {csv_path}")
-        print(f"report: {summary['report']} ({len(summary['figures'])} figures in {out / 'figures'})")
+        print(f"study {report.study.name}: {outcome.total} runs, {outcome.skipped} already finished, "
+              f"{outcome.finished} run now ({outcome.failed} failed, {outcome.lost} lost) in "
+              f"{outcome.wall_time_s:.1f} s ({outcome.takeoffs_per_s:.2f} take-offs/s)")
+        print(f"results: {report.results}, {report.csv}")
+        print(f"report: {report.summary['report']} ({len(report.summary['figures'])} figures in {out / 'figures'})")
     return 1 if outcome.lost else 0
 
 
@@ -252,9 +226,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     if not (math.isfinite(args.target) and args.target > 0):
         raise UsageError(f"--target {args.target!r}: must be a finite distance > 0 (m)")
-    sim_args = ["--ros-args", "--params-file", str(CONFIG_DIR / "simulator.yaml")]
+    sim_args = ["--ros-args", "--params-file", str(share.config_file("simulator.yaml"))]
     sim_args += [a for kv in args.set for a in ("-p", kv.replace("=", ":=", 1))]
-    ctl_args = ["--ros-args", "--params-file", str(CONFIG_DIR / "controller.yaml")]
+    ctl_args = ["--ros-args", "--params-file", str(share.config_file("controller.yaml"))]
     return demo.run(args.out, args.target, args.heading, args.json, sim_args, ctl_args, replay_s=3.0)
 
 

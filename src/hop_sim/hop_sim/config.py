@@ -4,7 +4,8 @@ Files are in ROS 2 parameter-file form (``node_name: {ros__parameters: {...}}`` 
 nested mappings flatten to dotted keys (``contact.friction_mu``), which are also the names of
 the simulator node's ROS parameters and of ``--set key.path=value`` overrides. Every key has a
 default in ``DEFAULTS``; an unknown key, a value of the wrong type, or a value out of range is a
-``ConfigError`` whose one-line message names the key.
+``ConfigError`` (``hop_sim.errors``) whose one-line message names the key. ``DEFAULTS`` is the
+one place a default is written: the model classes' field defaults are read from it.
 """
 
 from __future__ import annotations
@@ -16,7 +17,13 @@ from typing import Any
 
 import yaml
 
+from hop_sim.errors import NO_VALUE, ConfigError
+
+__all__ = ["DEFAULTS", "RPM", "ConfigError", "flatten", "load", "merge", "parameters_from_file",
+           "parse_override"]
+
 RPM = 2.0 * math.pi / 60.0
+"""One revolution per minute in rad/s."""
 
 # The paper's take-off setup (its §2.2 and Table 1; SPEC §5). Units are in the key names.
 DEFAULTS: dict[str, Any] = {
@@ -69,10 +76,6 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
-class ConfigError(ValueError):
-    """Bad configuration; the message is one line naming the key."""
-
-
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Nested mappings as one flat dict with dotted keys."""
     flat: dict[str, Any] = {}
@@ -91,20 +94,20 @@ def parameters_from_file(path: str | pathlib.Path) -> dict[str, Any]:
     try:
         document = yaml.safe_load(path.read_text())
     except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+        raise ConfigError(str(path), NO_VALUE, f"cannot read ({exc.strerror})") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+        raise ConfigError(str(path), NO_VALUE, f"not valid YAML ({str(exc).splitlines()[0]})") from None
     if document is None:
         return {}
     if not isinstance(document, Mapping):
-        raise ConfigError(f"{path}: expected 'node_name: {{ros__parameters: ...}}' at the top")
+        raise ConfigError(str(path), NO_VALUE, "expected 'node_name: {ros__parameters: ...}' at the top")
     flat: dict[str, Any] = {}
     for node, section in document.items():
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ConfigError(f"{path}: section '{node}' has no 'ros__parameters' mapping")
+            raise ConfigError(str(path), NO_VALUE, f"section '{node}' has no 'ros__parameters' mapping")
         params = section["ros__parameters"] or {}
         if not isinstance(params, Mapping):
-            raise ConfigError(f"{path}: '{node}.ros__parameters' must be a mapping")
+            raise ConfigError(str(path), NO_VALUE, f"'{node}.ros__parameters' must be a mapping")
         flat.update(flatten(params))
     return flat
 
@@ -113,11 +116,11 @@ def parse_override(text: str) -> tuple[str, Any]:
     """``key.path=value`` with the value parsed as YAML (``0.75``, ``flat``, ``[1, 2]``)."""
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
-        raise ConfigError(f"--set {text!r}: expected key.path=value")
+        raise ConfigError(f"--set {text!r}", NO_VALUE, "expected key.path=value")
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except yaml.YAMLError:
-        raise ConfigError(f"--set {key.strip()}: cannot parse value {raw!r}") from None
+        raise ConfigError(f"--set {key.strip()}", NO_VALUE, f"cannot parse value {raw!r}") from None
     return key.strip(), value
 
 
@@ -125,7 +128,7 @@ def _check_type(key: str, value: Any) -> Any:
     default = DEFAULTS[key]
     if isinstance(default, bool):
         if not isinstance(value, bool):
-            raise ConfigError(f"{key} = {value!r}: must be true or false")
+            raise ConfigError(key, value, "must be true or false")
         return value
     if isinstance(default, (int, float)):
         if isinstance(value, str):
@@ -134,28 +137,28 @@ def _check_type(key: str, value: Any) -> Any:
             try:
                 value = float(value)
             except ValueError:
-                raise ConfigError(f"{key} = {value!r}: must be a number") from None
+                raise ConfigError(key, value, "must be a number") from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{key} = {value!r}: must be a number")
+            raise ConfigError(key, value, "must be a number")
         if not math.isfinite(value):
-            raise ConfigError(f"{key} = {value!r}: must be finite")
+            raise ConfigError(key, value, "must be finite")
         if isinstance(default, int) and not isinstance(default, bool):
             if float(value) != int(value):
-                raise ConfigError(f"{key} = {value!r}: must be an integer")
+                raise ConfigError(key, value, "must be an integer")
             return int(value)
         return float(value)
     if isinstance(default, str):
         if not isinstance(value, str):
-            raise ConfigError(f"{key} = {value!r}: must be a string")
+            raise ConfigError(key, value, "must be a string")
         return value
     if isinstance(default, list):
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{key} = {value!r}: must be a list of numbers")
+            raise ConfigError(key, value, "must be a list of numbers")
         for item in value:
             if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
-                raise ConfigError(f"{key} = {value!r}: must be a list of finite numbers")
+                raise ConfigError(key, value, "must be a list of finite numbers")
         return [float(item) for item in value]
-    raise ConfigError(f"{key}: unsupported type")
+    raise ConfigError(key, NO_VALUE, "unsupported type")
 
 
 def merge(*layers: Mapping[str, Any]) -> dict[str, Any]:
@@ -164,7 +167,7 @@ def merge(*layers: Mapping[str, Any]) -> dict[str, Any]:
     for layer in layers:
         for key, value in layer.items():
             if key not in DEFAULTS:
-                raise ConfigError(f"{key}: unknown configuration key")
+                raise ConfigError(key, NO_VALUE, "unknown configuration key")
             config[key] = _check_type(key, value)
     return config
 

@@ -15,24 +15,41 @@ from numpy.typing import NDArray
 
 from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 from hop_sim.sim.ballistic import effective_acceleration
-from hop_sim.config import ConfigError
+from hop_sim.errors import NO_VALUE, ConfigError
 from hop_sim.model.contact import ContactParams
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.model.flywheel import BrakeCommand, FlywheelSet
 from hop_sim.model.gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
 from hop_sim.sim.hop import HopResult, HopSettings, HopSimulation, IntegratorSettings
-from hop_sim.model.terrain import FlatTerrain, RockTerrain, make_terrain, placed_state, settled_state
+from hop_sim.model.terrain import FlatTerrain, RockTerrain, make_terrain
+from hop_sim.sim.placement import placed_state, settled_state
+
+
+class _Shown(str):
+    """A value known only as the text an error message shows for it."""
+
+    def __repr__(self) -> str:
+        return str(self)
 
 
 def _as_config_error(build, *args, **kwargs):
-    """Model classes raise ValueError naming the key; the front ends expect ConfigError."""
+    """``build(*args, **kwargs)``, a ``ValueError`` it raises in the form ``key = value:
+    allowed`` (or ``key: allowed``) raised as that ``ConfigError``, message unchanged.
+
+    Only for the builders that raise ``ValueError``: ``terrain.make_terrain``,
+    ``placement.placed_state`` and ``settled_state``, ``IntegratorSettings``, ``HopSettings``
+    and ``HopSimulation`` (whose hull ``geometry.ConvexPolyhedron`` checks)."""
     try:
         return build(*args, **kwargs)
     except ConfigError:
         raise
     except ValueError as exc:
-        raise ConfigError(str(exc).splitlines()[0]) from None
+        subject, sep, allowed = str(exc).splitlines()[0].partition(": ")
+        if not sep:
+            raise
+        key, eq, shown = subject.partition(" = ")
+        raise ConfigError(key, _Shown(shown) if eq else NO_VALUE, allowed) from None
 
 
 def rover_from_config(cfg: dict[str, Any]) -> RoverModel:
@@ -40,7 +57,7 @@ def rover_from_config(cfg: dict[str, Any]) -> RoverModel:
                          diameter_m=cfg["rover.flywheels.diameter_m"])
     flat = cfg["rover.vertices_m"]
     if flat and len(flat) % 3:
-        raise ConfigError(f"rover.vertices_m: {len(flat)} numbers, must be x, y, z triples")
+        raise ConfigError("rover.vertices_m", NO_VALUE, f"{len(flat)} numbers, must be x, y, z triples")
     vertices = np.reshape(flat, (-1, 3)) if flat else None
     inertia = cfg["rover.inertia_kg_m2"]
     if len(inertia) == 3:
@@ -48,7 +65,7 @@ def rover_from_config(cfg: dict[str, Any]) -> RoverModel:
     elif len(inertia) == 9:
         inertia = np.reshape(inertia, (3, 3))
     elif inertia:
-        raise ConfigError(f"rover.inertia_kg_m2: {len(inertia)} numbers, must be 3 (principal) or 9")
+        raise ConfigError("rover.inertia_kg_m2", NO_VALUE, f"{len(inertia)} numbers, must be 3 (principal) or 9")
     else:
         inertia = None
     return RoverModel(mass_kg=cfg["rover.mass_kg"], edge_m=cfg["rover.edge_m"], vertices_m=vertices,
@@ -70,13 +87,13 @@ def gravity_from_config(cfg: dict[str, Any]) -> GravityModel:
     from ``gravity.body`` (``gravity.BODIES``), in which case those three keys stay 0."""
     model, body = cfg["gravity.model"], cfg["gravity.body"]
     if body != "none" and body not in BODIES:
-        raise ConfigError(f"gravity.body = {body!r}: must be none, {', '.join(BODIES)}")
+        raise ConfigError("gravity.body", body, f"must be none, {', '.join(BODIES)}")
     latitude = cfg["gravity.latitude_deg"]
     if not -90.0 <= latitude <= 90.0:
-        raise ConfigError(f"gravity.latitude_deg = {latitude!r}: must be in [-90, 90] (deg; 90: the north pole)")
+        raise ConfigError("gravity.latitude_deg", latitude, "must be in [-90, 90] (deg; 90: the north pole)")
     if model == "uniform":
         if body != "none":
-            raise ConfigError(f"gravity.body = {body!r}: needs gravity.model = point_mass")
+            raise ConfigError("gravity.body", body, "needs gravity.model = point_mass")
         return UniformGravity(g_m_s2=cfg["gravity.g_m_s2"])
     if model == "point_mass":
         keys = ("gravity.gm_m3_s2", "gravity.radius_m", "gravity.spin_period_s")
@@ -85,12 +102,12 @@ def gravity_from_config(cfg: dict[str, Any]) -> GravityModel:
         else:
             for key in keys:
                 if cfg[key] != 0.0:
-                    raise ConfigError(f"{key} = {cfg[key]!r}: set by gravity.body = {body}; "
+                    raise ConfigError(key, cfg[key], f"set by gravity.body = {body}; "
                                       "leave it 0, or use gravity.body = none")
             preset = BODIES[body]
             gm, radius, period = preset.gm_m3_s2, preset.radius_m, preset.spin_period_s
-        return _as_config_error(PointMassGravity.on_surface, gm, radius, period, latitude)
-    raise ConfigError(f"gravity.model = {model!r}: must be uniform or point_mass")
+        return PointMassGravity.on_surface(gm, radius, period, latitude)
+    raise ConfigError("gravity.model", model, "must be uniform or point_mass")
 
 
 def brake_from_config(cfg: dict[str, Any], t_start_s: float = 0.0) -> BrakeCommand:
@@ -139,14 +156,14 @@ class Scenario:
     def start_state(self) -> NDArray[np.float64]:
         """The configured start (``start.placement``): ``settled``, resting on flat ground or
         settled at rest on the rocks; ``placed``, level and lowered to ``start.clearance_m``
-        above the terrain (``terrain.placed_state``), the brake starting before anything holds
+        above the terrain (``placement.placed_state``), the brake starting before anything holds
         the rover."""
         cfg = self.config
         x, y, yaw = cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"]
         if cfg["start.placement"] == "placed":
-            return _as_config_error(placed_state, self, x, y, yaw, cfg["start.clearance_m"])
+            return _as_config_error(placed_state, self.simulation, x, y, yaw, cfg["start.clearance_m"])
         if isinstance(self.simulation.terrain, RockTerrain):
-            return _as_config_error(settled_state, self, x, y, yaw)
+            return _as_config_error(settled_state, self.simulation, x, y, yaw)
         return self.resting_state(x, y, yaw)
 
     def run(self, follow: str = "takeoff") -> HopResult:
@@ -155,10 +172,10 @@ class Scenario:
 
 def build(cfg: dict[str, Any]) -> Scenario:
     """Validate ``cfg`` (a ``config.load`` result) and build the scenario it describes."""
-    model = _as_config_error(rover_from_config, cfg)
-    contact = _as_config_error(contact_from_config, cfg)
-    gravity = _as_config_error(gravity_from_config, cfg)
-    brake = _as_config_error(brake_from_config, cfg)
+    model = rover_from_config(cfg)
+    contact = contact_from_config(cfg)
+    gravity = gravity_from_config(cfg)
+    brake = brake_from_config(cfg)
     terrain = terrain_from_config(cfg)
     integrator = _as_config_error(
         IntegratorSettings, method=cfg["integrator.method"], rtol=cfg["integrator.rtol"],
@@ -175,8 +192,8 @@ def build(cfg: dict[str, Any]) -> Scenario:
 def _check_start(cfg: dict[str, Any]) -> None:
     placement, clearance = cfg["start.placement"], cfg["start.clearance_m"]
     if placement not in ("settled", "placed"):
-        raise ConfigError(f"start.placement = {placement!r}: must be settled or placed")
+        raise ConfigError("start.placement", placement, "must be settled or placed")
     if clearance < 0.0:
-        raise ConfigError(f"start.clearance_m = {clearance!r}: must be >= 0")
+        raise ConfigError("start.clearance_m", clearance, "must be >= 0")
     if clearance > 0.0 and placement != "placed":
-        raise ConfigError(f"start.clearance_m = {clearance!r}: applies to start.placement = placed only")
+        raise ConfigError("start.clearance_m", clearance, "applies to start.placement = placed only")

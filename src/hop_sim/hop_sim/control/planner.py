@@ -30,8 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from hop_sim.sim.ballistic import effective_acceleration, fly
+from hop_sim.errors import HopError
 from hop_sim.model.gravity import GravityModel
+from hop_sim.sim.ballistic import effective_acceleration, fly
 from hop_sim.sim.hop import up_direction
 
 METHODS = ("paper", "shooting")
@@ -41,7 +42,7 @@ BODY_DIRECTIONS = ((0.0, "y", 1.0), (0.5 * math.pi, "x", -1.0),
                    (math.pi, "y", -1.0), (-0.5 * math.pi, "x", 1.0))
 
 
-class PlanError(ValueError):
+class PlanError(HopError, ValueError):
     """A request the planner cannot meet; the message is the reason."""
 
 
@@ -198,9 +199,17 @@ def wrap_angle(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
+def yaw_of(quaternion_xyzw) -> float:
+    """The rover's yaw (rad, about terrain +z from +x) from its attitude quaternion, scalar last
+    (x, y, z, w): the heading of body +x projected onto the terrain plane, ``atan2(R10, R00)``
+    of the unit quaternion's rotation matrix (``hop_sim.model.attitude.rotation_matrix``)."""
+    x, y, z, w = (float(c) for c in quaternion_xyzw)
+    return math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
+
+
 def choose_direction(heading_rad: float, yaw_rad: float) -> tuple[str, float, float]:
     """(wheel pair, sign of omega_f0, planned heading) for the body direction nearest the
-    requested heading, given the rover's yaw."""
+    requested heading, given the rover's yaw (``yaw_of``)."""
     if not math.isfinite(heading_rad):
         raise PlanError(f"heading = {heading_rad!r}: must be a finite number")
     body = wrap_angle(heading_rad - yaw_rad)

@@ -1,9 +1,13 @@
-"""The trial-hop strategy (paper §3.2, SPEC §6) played on a simulation, without ROS.
+"""The trial-hop strategy (paper §3.2, SPEC §6): its decisions, and its play on a simulation.
 
-The controller node does trial hop -> ``planner.calibrate`` -> ``planner.plan_hop`` (or
-``plan_hop_shooting``) -> real hop through the simulator's action; this module makes the same
-planner calls on a ``hop_sim.sim.hop.HopSimulation`` directly, for studies (``hop study`` with
-``analysis: control``). It knows four ways to choose beta for a target (``METHODS``):
+The decisions are pure functions that the controller node (``hop_control``) and the studies
+both call, so a study measures the node's code: ``check_request`` (before a trial hop is spent),
+``needs_trial`` (no calibration valid where the rover is), ``planner.choose_direction`` with
+``planner.yaw_of`` (which way to hop), ``planner.calibrate`` (eq. 30 from the trial's take-off)
+and ``plan`` (beta by eq. 31 or by shooting). The node sends the hops through the simulator's
+action; ``play`` runs them on a ``hop_sim.sim.hop.HopSimulation`` directly, for studies
+(``hop study`` with ``analysis: control``). It knows four ways to choose beta for a target
+(``METHODS``):
 
 - ``flat``: no trial hop; k and theta_h from a trial hop on flat ground (a calibration made
   once, elsewhere, passed in), beta by eq. 31;
@@ -22,9 +26,6 @@ the planner), and makes the methods' hops paired: same spot, same heading. The n
 hops again from where the trial came to rest, a different spot whenever the trial moved the
 rover; that adds the spot-to-spot scatter of the take-off, which the positions of a study
 already sample.
-
-Heading: ``planner.choose_direction`` with the rover's yaw, as in the node: the rover hops
-along the body direction nearest the requested heading (wheel pair and sign of omega_f0).
 """
 
 from __future__ import annotations
@@ -36,24 +37,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from hop_sim.model.flywheel import BrakeCommand
+from hop_sim.model.gravity import GravityModel
 from hop_sim.sim.hop import HopResult, HopSimulation
 
-from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting
+from hop_sim.control import planner
+from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction, yaw_of
+from hop_sim.control.settings import Settings
 
 METHODS = ("flat", "paper", "repeated", "shooting")
-
-
-@dataclass(frozen=True)
-class Settings:
-    """The controller's parameters (``controller_node.PARAMETERS``) and how far to follow a
-    real hop (``"touchdown"`` or ``"rest"``). ``g_m_s2`` is eq. 31's g."""
-
-    g_m_s2: float
-    omega_f0_rad_s: float
-    t_c_s: float
-    beta_trial_rad_s2: float = 20.0
-    beta_max_rad_s2: float = 1000.0
-    follow: str = "touchdown"
 
 
 @dataclass(frozen=True)
@@ -77,12 +68,6 @@ class Outcome:
     first: Hop | None = None
     plan_wall_time_s: float = 0.0
     error: str | None = None
-
-
-def yaw_of(state: np.ndarray) -> float:
-    """The rover's yaw (rad) from its state's quaternion (x, y, z, w), as the node reads it."""
-    x, y, z, w = (float(c) for c in state[6:10])
-    return math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
 
 
 def run_hop(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, beta: float, settings: Settings,
@@ -110,19 +95,37 @@ def trial(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, setting
     return _calibration(hop), hop
 
 
-def plan(method: str, target_m: float, cal: Calibration, sim: HopSimulation, settings: Settings, heading_rad: float,
-         state: np.ndarray) -> Plan:
-    """The controller node's planner call for ``method``: eq. 31 (``plan_hop``) or shooting
-    (``plan_hop_shooting`` from the rover's (x, y) at the calibration's take-off height)."""
+def check_request(method: str, target_m: float) -> None:
+    """A request the planner can take: ``method`` of ``planner.METHODS`` and a finite target
+    distance > 0; raises PlanError with the reason, before any trial hop is spent on it."""
+    if method not in planner.METHODS:
+        raise PlanError(f"method = {method!r}: available methods are {', '.join(planner.METHODS)}")
+    if not (math.isfinite(target_m) and target_m > 0):
+        raise PlanError(f"target_distance = {target_m!r} m: must be a finite number > 0")
+
+
+def needs_trial(calibration: Calibration | None, x_m: float, y_m: float, settings: Settings) -> bool:
+    """Whether a trial hop must calibrate first: no calibration yet, or the rover at (x, y) is
+    farther than ``calibration_radius_m`` from where it was made."""
+    return calibration is None or not calibration.valid_at(x_m, y_m, settings.calibration_radius_m)
+
+
+def plan(method: str, target_m: float, calibration: Calibration, gravity: GravityModel, settings: Settings,
+         heading_rad: float, position_xy) -> Plan:
+    """Beta for ``target_m`` by ``method`` of ``planner.METHODS``: eqs. 31 and 30
+    (``plan_hop``, with ``settings.g_m_s2``) or shooting (``plan_hop_shooting`` in ``gravity``,
+    along ``heading_rad``, from ``position_xy`` at the calibration's take-off height)."""
     if method == "shooting":
-        return plan_hop_shooting(target_m, cal, sim.gravity, settings.beta_max_rad_s2, settings.omega_f0_rad_s,
-                                 settings.t_c_s, heading_rad, position_m=(float(state[0]), float(state[1]), cal.z_m))
-    return plan_hop(target_m, cal, settings.g_m_s2, settings.beta_max_rad_s2, settings.omega_f0_rad_s, settings.t_c_s)
+        return planner.plan_hop_shooting(target_m, calibration, gravity, settings.beta_max_rad_s2,
+                                         settings.omega_f0_rad_s, settings.t_c_s, heading_rad,
+                                         position_m=(position_xy[0], position_xy[1], calibration.z_m))
+    return planner.plan_hop(target_m, calibration, settings.g_m_s2, settings.beta_max_rad_s2,
+                            settings.omega_f0_rad_s, settings.t_c_s)
 
 
 def direction(heading_rad: float, state: np.ndarray) -> tuple[str, float, float]:
     """(wheel pair, sign of omega_f0, planned heading) for ``heading_rad`` from ``state``."""
-    return choose_direction(heading_rad, yaw_of(state))
+    return choose_direction(heading_rad, yaw_of(state[6:10]))
 
 
 def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, methods, settings: Settings,
@@ -132,6 +135,7 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
     ``flat``: the flat-ground calibration, needed by ``"flat"``. Hops at the same beta are
     simulated once (the flat-ground baseline on flat ground is the paper's hop)."""
     pair, sign, heading = direction(heading_rad, state)
+    start_xy = (float(state[0]), float(state[1]))
     hops: dict[float, Hop] = {}
 
     def hop_at(beta: float) -> Hop:
@@ -158,8 +162,8 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
             try:
                 if used is None:
                     raise PlanError("no flat-ground calibration given")
-                chosen = plan("shooting" if method == "shooting" else "paper", target, used, sim, settings, heading,
-                              state)
+                chosen = plan("shooting" if method == "shooting" else "paper", target, used, sim.gravity, settings,
+                              heading, start_xy)
                 planned = time.perf_counter() - started
                 if method != "repeated":
                     outcomes.append(Outcome(method, target, used, chosen, hop_at(chosen.beta_rad_s2),
@@ -168,7 +172,7 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
                 first = hop_at(chosen.beta_rad_s2)
                 refined = _calibration(first)
                 again = time.perf_counter()
-                second = plan("paper", target, refined, sim, settings, heading, state)
+                second = plan("paper", target, refined, sim.gravity, settings, heading, start_xy)
                 outcomes.append(Outcome(method, target, refined, second, hop_at(second.beta_rad_s2), first,
                                         plan_wall_time_s=planned + time.perf_counter() - again))
             except PlanError as exc:

@@ -30,9 +30,12 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hop_sim.config import DEFAULTS
+from hop_sim.errors import ConfigError
 from hop_sim.model.geometry import ContactElements
 from hop_sim.model.attitude import _rotation
-from hop_sim.model.overlap import candidates, ground_elements, place, rocks_elements
+from hop_sim.model.overlap import ground_elements, place, rocks_elements
+from hop_sim.model.separation import candidates
 
 __all__ = ["ContactParams", "ContactWrench", "contact_wrench"]
 
@@ -51,13 +54,13 @@ class ContactParams:
     separately.
     """
 
-    youngs_modulus_pa: float = 4.72e5
-    poisson_ratio: float = 0.4
-    layer_thickness_m: float = 0.02
-    damping_n_s_m3: float = 1.0e8
-    damping_depth_m: float = 0.02
-    friction_mu: float = 0.45
-    v_eps_m_s: float = 1e-3
+    youngs_modulus_pa: float = DEFAULTS["contact.youngs_modulus_pa"]
+    poisson_ratio: float = DEFAULTS["contact.poisson_ratio"]
+    layer_thickness_m: float = DEFAULTS["contact.layer_thickness_m"]
+    damping_n_s_m3: float = DEFAULTS["contact.damping_n_s_m3"]
+    damping_depth_m: float = DEFAULTS["contact.damping_depth_m"]
+    friction_mu: float = DEFAULTS["contact.friction_mu"]
+    v_eps_m_s: float = DEFAULTS["contact.v_eps_m_s"]
 
     def __post_init__(self) -> None:
         allowed = {
@@ -76,9 +79,9 @@ class ContactParams:
                 value, bool
             )
             if not (number and math.isfinite(value)):
-                raise ValueError(f"contact.{f.name} = {value!r}: must be a finite number")
+                raise ConfigError(f"contact.{f.name}", value, "must be a finite number")
             if not ok(float(value)):
-                raise ValueError(f"contact.{f.name} = {value!r}: must be {rule}")
+                raise ConfigError(f"contact.{f.name}", value, f"must be {rule}")
             object.__setattr__(self, f.name, float(value))
 
     @property

@@ -28,18 +28,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hop_sim.config import DEFAULTS
+from hop_sim.errors import ConfigError
+
 __all__ = [
     "PAIRS",
-    "RPM",
     "WHEEL_NAMES",
     "BrakeCommand",
     "BrakePhase",
-    "FlywheelError",
     "FlywheelSet",
 ]
-
-RPM = 2.0 * math.pi / 60.0
-"""One revolution per minute in rad/s."""
 
 WHEEL_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 
@@ -49,16 +47,6 @@ _AXES.setflags(write=False)
 
 PAIRS = ("x", "y", "z")
 _PAIR_WHEELS = {"x": (0, 1), "y": (2, 3), "z": (4, 5)}
-
-
-class FlywheelError(ValueError):
-    """A flywheel or brake parameter out of range; ``key`` is the config key."""
-
-    def __init__(self, key: str, value: object, allowed: str) -> None:
-        # Arrays print as nested lists: one line, and the way they are written in YAML.
-        shown = value.tolist() if isinstance(value, np.ndarray) else value
-        super().__init__(f"{key} = {shown!r}: {allowed}")
-        self.key = key
 
 
 def _finite(key: str, value: object, *, minimum: float | None = None,
@@ -73,7 +61,7 @@ def _finite(key: str, value: object, *, minimum: float | None = None,
         ok = number > minimum if strict else number >= minimum
     if not ok:
         bound = "" if minimum is None else f" {'>' if strict else '>='} {minimum:g}"
-        raise FlywheelError(key, value, f"must be a finite number{bound}{unit}")
+        raise ConfigError(key, value, f"must be a finite number{bound}{unit}")
     return number
 
 
@@ -84,8 +72,8 @@ class FlywheelSet:
     Config keys ``rover.flywheels.mass_kg`` and ``rover.flywheels.diameter_m``.
     """
 
-    mass_kg: float = 1.0
-    diameter_m: float = 0.20
+    mass_kg: float = DEFAULTS["rover.flywheels.mass_kg"]
+    diameter_m: float = DEFAULTS["rover.flywheels.diameter_m"]
     spin_inertia_kg_m2: float = field(init=False)
     """``m r^2`` of one ring about its axis."""
 
@@ -208,10 +196,10 @@ class BrakeCommand(_PairLaw):
     that stops there should integrate each interval with ``phase``.
     """
 
-    pair: str = "y"
-    omega_f0_rad_s: float = 5000.0 * RPM
-    beta_rad_s2: float = 104.72
-    t_c_s: float = 0.05
+    pair: str = DEFAULTS["brake.pair"]
+    omega_f0_rad_s: float = DEFAULTS["brake.omega_f0_rad_s"]
+    beta_rad_s2: float = DEFAULTS["brake.beta_rad_s2"]
+    t_c_s: float = DEFAULTS["brake.t_c_s"]
     t_start_s: float = 0.0
     other_speeds_rad_s: tuple[float, ...] = (0.0,) * 6
     t_end_s: float = field(init=False)
@@ -224,7 +212,7 @@ class BrakeCommand(_PairLaw):
 
     def __post_init__(self) -> None:
         if self.pair not in PAIRS:
-            raise FlywheelError("brake.pair", self.pair, f"must be one of {', '.join(PAIRS)}")
+            raise ConfigError("brake.pair", self.pair, f"must be one of {', '.join(PAIRS)}")
         omega_f0 = _finite("brake.omega_f0_rad_s", self.omega_f0_rad_s, unit=" (rad/s)")
         beta = _finite("brake.beta_rad_s2", self.beta_rad_s2, minimum=0.0, unit=" (rad/s^2)")
         t_c = _finite("brake.t_c_s", self.t_c_s, minimum=0.0, unit=" (s)")
@@ -235,13 +223,13 @@ class BrakeCommand(_PairLaw):
         except (TypeError, ValueError):
             base = np.full(1, np.nan)
         if base.shape != (6,) or not np.all(np.isfinite(base)):
-            raise FlywheelError("brake.other_speeds_rad_s", others,
-                                "must be 6 finite speeds (rad/s), order +x,-x,+y,-y,+z,-z")
+            raise ConfigError("brake.other_speeds_rad_s", others,
+                              "must be 6 finite speeds (rad/s), order +x,-x,+y,-y,+z,-z")
         wheels = _PAIR_WHEELS[self.pair]
         if np.any(base[list(wheels)] != 0.0):
-            raise FlywheelError("brake.other_speeds_rad_s", others,
-                                f"must be 0 at entries {wheels[0]} and {wheels[1]} (the braked "
-                                f"pair {self.pair}), whose speed is brake.omega_f0_rad_s")
+            raise ConfigError("brake.other_speeds_rad_s", others,
+                              f"must be 0 at entries {wheels[0]} and {wheels[1]} (the braked "
+                              f"pair {self.pair}), whose speed is brake.omega_f0_rad_s")
         t_end = t_start + t_c
         t_lock: float | None = None
         if abs(omega_f0) <= beta * t_c:

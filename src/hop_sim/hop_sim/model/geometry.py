@@ -397,6 +397,28 @@ class ConvexPolyhedron:
         """(F,) plane offsets: the interior is ``normals @ x <= offsets``."""
         return self._offsets
 
+    @property
+    def face_index(self) -> NDArray[np.intp]:
+        """(F, M) each face's vertex indices, padded by repeating its last (read-only)."""
+        return self._face_index
+
+    @property
+    def face_count(self) -> NDArray[np.intp]:
+        """(F,) each face's vertex count (read-only)."""
+        return self._face_count
+
+    @property
+    def arrays(self) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+        """``(vertices, face_index, face_count, normals, offsets)``: the polyhedron as the
+        compiled kernels (``overlap.py``) take it."""
+        return self._vertices, self._face_index, self._face_count, self._normals, self._offsets
+
+    def scaled(self, factor: float) -> ConvexPolyhedron:
+        """The polyhedron scaled by ``factor`` > 0 about the origin: the same faces and normals,
+        vertices and offsets times ``factor``."""
+        return ConvexPolyhedron._trusted(self._vertices * factor, self._face_index, self._face_count,
+                                         self._normals, self._offsets * factor)
+
     def _fan(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Signed 6x volumes and centroids of the tetrahedra (vertex mean, fan triangle)."""
         ref = self._vertices.mean(axis=0)

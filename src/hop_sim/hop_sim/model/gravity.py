@@ -26,17 +26,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["BODIES", "Body", "GravityError", "GravityModel", "PointMassGravity", "UniformGravity"]
+from hop_sim.config import DEFAULTS
+from hop_sim.errors import ConfigError
 
-
-class GravityError(ValueError):
-    """A gravity parameter out of range; ``key`` is the config key."""
-
-    def __init__(self, key: str, value: object, allowed: str) -> None:
-        # Arrays print as nested lists: one line, and the way they are written in YAML.
-        shown = value.tolist() if isinstance(value, np.ndarray) else value
-        super().__init__(f"{key} = {shown!r}: {allowed}")
-        self.key = key
+__all__ = ["BODIES", "Body", "GravityModel", "PointMassGravity", "UniformGravity"]
 
 
 class GravityModel(Protocol):
@@ -56,7 +49,7 @@ def _number(key: str, value: object, allowed: str, ok) -> float:
     except (TypeError, ValueError):
         number = math.nan
     if not (math.isfinite(number) and ok(number)):
-        raise GravityError(key, value, allowed)
+        raise ConfigError(key, value, allowed)
     return number
 
 
@@ -66,7 +59,7 @@ def _vector(key: str, value: object) -> NDArray[np.float64]:
     except (TypeError, ValueError):
         vec = np.full(1, np.nan)
     if vec.shape != (3,) or not np.all(np.isfinite(vec)):
-        raise GravityError(key, value, "must be 3 finite numbers")
+        raise ConfigError(key, value, "must be 3 finite numbers")
     vec.setflags(write=False)
     return vec
 
@@ -126,7 +119,7 @@ class UniformGravity:
     and ``center_m`` are zero.
     """
 
-    g_m_s2: float = 1.0e-4
+    g_m_s2: float = DEFAULTS["gravity.g_m_s2"]
     direction: ArrayLike = (0.0, 0.0, -1.0)
     spin_rad_s: NDArray[np.float64] = field(init=False, repr=False)
     center_m: NDArray[np.float64] = field(init=False, repr=False)
@@ -139,7 +132,7 @@ class UniformGravity:
         direction = _vector("gravity.direction", self.direction)
         norm = float(np.linalg.norm(direction))
         if norm == 0.0:
-            raise GravityError("gravity.direction", self.direction, "must be a non-zero vector")
+            raise ConfigError("gravity.direction", self.direction, "must be a non-zero vector")
         unit = direction / norm
         vector = g * unit
         unit.setflags(write=False)
@@ -184,8 +177,9 @@ class PointMassGravity:
         object.__setattr__(self, "spin_rad_s", _vector("gravity.spin_rad_s", self.spin_rad_s))
 
     @classmethod
-    def on_surface(cls, gm_m3_s2: float, radius_m: float, spin_period_s: float = 0.0,
-                   latitude_deg: float = 90.0) -> PointMassGravity:
+    def on_surface(cls, gm_m3_s2: float, radius_m: float,
+                   spin_period_s: float = DEFAULTS["gravity.spin_period_s"],
+                   latitude_deg: float = DEFAULTS["gravity.latitude_deg"]) -> PointMassGravity:
         """The field in a terrain frame on the surface of a spherical body.
 
         The frame's origin is ``radius_m`` above the body's centre of mass, which sits at

@@ -19,23 +19,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull, QhullError
 
+from hop_sim.config import DEFAULTS
+from hop_sim.errors import ConfigError
 from hop_sim.model.flywheel import FlywheelSet
 
-__all__ = ["RoverError", "RoverModel", "cube_vertices"]
+__all__ = ["RoverModel", "cube_vertices"]
 
 # Relative slack for checks that exact input meets with equality (a symmetric tensor typed
 # with rounded digits, a flat body on the triangle-inequality boundary).
 _REL_TOL = 1e-9
-
-
-class RoverError(ValueError):
-    """A rover parameter out of range; ``key`` is the config key."""
-
-    def __init__(self, key: str, value: object, allowed: str) -> None:
-        # Arrays print as nested lists: one line, and the way they are written in YAML.
-        shown = value.tolist() if isinstance(value, np.ndarray) else value
-        super().__init__(f"{key} = {shown!r}: {allowed}")
-        self.key = key
 
 
 def cube_vertices(edge_m: float) -> NDArray[np.float64]:
@@ -50,10 +42,10 @@ def _array(key: str, value: object, shape: tuple[int | None, ...],
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise RoverError(key, value, f"must be {what}") from None
+        raise ConfigError(key, value, f"must be {what}") from None
     ok = arr.ndim == len(shape) and all(n is None or n == m for n, m in zip(shape, arr.shape))
     if not ok or not np.all(np.isfinite(arr)):
-        raise RoverError(key, value, f"must be {what}")
+        raise ConfigError(key, value, f"must be {what}")
     return arr
 
 
@@ -80,10 +72,10 @@ class RoverModel:
     frame ``base_link``), ``inertia`` (3, 3) and ``inertia_inv``.
     """
 
-    mass_kg: float = 20.0
-    edge_m: float = 0.20
+    mass_kg: float = DEFAULTS["rover.mass_kg"]
+    edge_m: float = DEFAULTS["rover.edge_m"]
     vertices_m: ArrayLike | None = None
-    com_offset_m: ArrayLike = (0.0, 0.0, 0.0)
+    com_offset_m: ArrayLike = tuple(DEFAULTS["rover.com_offset_m"])
     inertia_kg_m2: ArrayLike | None = None
     flywheels: FlywheelSet = field(default_factory=FlywheelSet)
     hull_vertices: NDArray[np.float64] = field(init=False, repr=False)
@@ -110,9 +102,9 @@ class RoverModel:
             mass = math.nan
         wheels = self.flywheels.total_mass_kg
         if not (math.isfinite(mass) and mass > wheels):
-            raise RoverError("rover.mass_kg", self.mass_kg,
-                             f"must be a finite number > {wheels:g} kg (it includes the six "
-                             "flywheels of rover.flywheels.mass_kg each)")
+            raise ConfigError("rover.mass_kg", self.mass_kg,
+                              f"must be a finite number > {wheels:g} kg (it includes the six "
+                              "flywheels of rover.flywheels.mass_kg each)")
         return mass
 
     def _vertices(self) -> NDArray[np.float64]:
@@ -122,7 +114,7 @@ class RoverModel:
             except (TypeError, ValueError):
                 edge = math.nan
             if not (math.isfinite(edge) and edge > 0.0):
-                raise RoverError("rover.edge_m", self.edge_m, "must be a finite number > 0 (m)")
+                raise ConfigError("rover.edge_m", self.edge_m, "must be a finite number > 0 (m)")
             object.__setattr__(self, "edge_m", edge)
             return cube_vertices(edge)
         return _array("rover.vertices_m", self.vertices_m, (None, 3),
@@ -134,52 +126,52 @@ class RoverModel:
         try:
             hull = ConvexHull(hull_vertices)
         except (QhullError, ValueError):
-            raise RoverError("rover.vertices_m", self.vertices_m,
-                             "must span a solid: at least 4 points not all in one plane") from None
+            raise ConfigError("rover.vertices_m", self.vertices_m,
+                              "must span a solid: at least 4 points not all in one plane") from None
         inside = np.setdiff1d(np.arange(len(hull_vertices)), hull.vertices)
         if len(inside):
             # The contact model needs the rover's own surface; a listed point that is not a
             # corner of its convex hull means the intended shape was not convex.
-            raise RoverError("rover.vertices_m", hull_vertices[inside[0]].tolist(),
-                             f"vertex {inside[0]} is not a corner of the convex hull: the rover "
-                             "must be convex, list only its corners")
+            raise ConfigError("rover.vertices_m", hull_vertices[inside[0]].tolist(),
+                              f"vertex {inside[0]} is not a corner of the convex hull: the rover "
+                              "must be convex, list only its corners")
         size = np.ptp(hull_vertices, axis=0).max()
         if np.any(hull.equations[:, 3] > _REL_TOL * size):
-            raise RoverError("rover.com_offset_m", offset.tolist(),
-                             "must lie inside the hull of rover.vertices_m")
+            raise ConfigError("rover.com_offset_m", offset.tolist(),
+                              "must lie inside the hull of rover.vertices_m")
 
     def _inertia(self, mass: float, hull_vertices: NDArray[np.float64],
                  offset: NDArray[np.float64]) -> NDArray[np.float64]:
         key = "rover.inertia_kg_m2"
         if self.inertia_kg_m2 is None:
             if self.vertices_m is not None or np.any(offset != 0.0):
-                raise RoverError(key, None, "must be given when rover.vertices_m or "
-                                 "rover.com_offset_m is (the default m a^2/6 I is the "
-                                 "homogeneous centred cube's)")
+                raise ConfigError(key, None, "must be given when rover.vertices_m or "
+                                  "rover.com_offset_m is (the default m a^2/6 I is the "
+                                  "homogeneous centred cube's)")
             return np.eye(3) * (mass * self.edge_m**2 / 6.0)
         inertia = _array(key, self.inertia_kg_m2, (3, 3), "a 3x3 array of finite numbers (kg m^2)")
         scale = np.abs(inertia).max()
         if np.abs(inertia - inertia.T).max() > _REL_TOL * scale:
-            raise RoverError(key, inertia.tolist(), "must be symmetric")
+            raise ConfigError(key, inertia.tolist(), "must be symmetric")
         inertia = 0.5 * (inertia + inertia.T)
         moments, axes = np.linalg.eigh(inertia)
         if moments[0] <= 0.0:
-            raise RoverError(key, inertia.tolist(),
-                             f"must be positive definite (principal moments {moments.tolist()})")
+            raise ConfigError(key, inertia.tolist(),
+                              f"must be positive definite (principal moments {moments.tolist()})")
         # Each principal moment is a sum of m (d_j^2 + d_k^2) terms, so none can exceed the
         # sum of the other two (equality: a flat body).
         if moments[2] > (moments[0] + moments[1]) * (1.0 + _REL_TOL):
-            raise RoverError(key, inertia.tolist(),
-                             f"principal moments {moments.tolist()} must satisfy the triangle "
-                             "inequality I3 <= I1 + I2")
+            raise ConfigError(key, inertia.tolist(),
+                              f"principal moments {moments.tolist()} must satisfy the triangle "
+                              "inequality I3 <= I1 + I2")
         # Distance^2 from an axis is convex in position, so over the hull it peaks at a
         # vertex: no mass inside the hull gives a moment above m * (that peak).
         for moment, axis in zip(moments, axes.T):
             along = hull_vertices @ axis
             reach2 = (np.einsum("ij,ij->i", hull_vertices, hull_vertices) - along**2).max()
             if moment > mass * reach2 * (1.0 + _REL_TOL):
-                raise RoverError(key, inertia.tolist(),
-                                 f"principal moment {moment:g} kg m^2 exceeds "
-                                 f"rover.mass_kg * {reach2:g} m^2, the most any mass inside "
-                                 "the hull can give about that axis (check the units)")
+                raise ConfigError(key, inertia.tolist(),
+                                  f"principal moment {moment:g} kg m^2 exceeds "
+                                  f"rover.mass_kg * {reach2:g} m^2, the most any mass inside "
+                                  "the hull can give about that axis (check the units)")
         return inertia

@@ -1,5 +1,5 @@
 """Control study analysis: how close the real hop lands to its target, per method and terrain
-(issue 7; ``analysis: control`` parts of a study, rows of ``studyio``'s ``control_runs``).
+(issue 7; ``analysis: control`` parts of a study, rows of the study store's ``control_runs``).
 
 Errors are relative to the target: ``e = (distance - target) / target``, signed (negative:
 short), for the first touchdown and, when the part follows the hops to rest, the rest position;
@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from hop_sim.report.analysis import PartReport, _figure, _rel, _save, terrain_label
+from hop_sim.report.figures import figure, rel, save
+from hop_sim.report.part import PartReport, terrain_label
 
 METHOD_LABELS = {
     "flat": "flat: k, theta_h from flat ground (no trial hop)",
@@ -94,7 +95,7 @@ def _stats_table(rows, key: str, methods, groups) -> tuple[list[str], dict]:
 
 
 def _box(rows, key: str, methods, groups, title: str, folder: pathlib.Path, stem: str) -> list[str]:
-    fig, ax = _figure(size=(max(6.4, 1.2 + 0.9 * len(groups) * len(methods) ** 0.5 * 1.6), 4.6))
+    fig, ax = figure(size=(max(6.4, 1.2 + 0.9 * len(groups) * len(methods) ** 0.5 * 1.6), 4.6))
     a = ax[0, 0]
     width = 0.8 / len(methods)
     for j, m in enumerate(methods):
@@ -114,11 +115,11 @@ def _box(rows, key: str, methods, groups, title: str, folder: pathlib.Path, stem
     a.set_xticks(range(len(groups)), groups, rotation=20, ha="right", fontsize=8)
     a.set(ylabel="relative error (distance - target) / target (%)", title=title)
     a.legend(fontsize=7)
-    return _save(fig, folder, stem)
+    return save(fig, folder, stem)
 
 
 def _vs_target(rows, key: str, methods, groups, folder: pathlib.Path, stem: str) -> list[str]:
-    fig, ax = _figure(1, len(methods), size=(3.6 * len(methods), 4.0))
+    fig, ax = figure(1, len(methods), size=(3.6 * len(methods), 4.0))
     targets = sorted({r["target_m"] for r in rows})
     for j, m in enumerate(methods):
         a = ax[0, j]
@@ -141,7 +142,7 @@ def _vs_target(rows, key: str, methods, groups, folder: pathlib.Path, stem: str)
             a.set_ylabel("relative error (%)")
         if j == len(methods) - 1:
             a.legend(fontsize=6)
-    return _save(fig, folder, stem)
+    return save(fig, folder, stem)
 
 
 def _takeoff_model(rows, folder: pathlib.Path, stem: str) -> list[str]:
@@ -150,7 +151,7 @@ def _takeoff_model(rows, folder: pathlib.Path, stem: str) -> list[str]:
     if not sel:
         return []
     groups = _groups(sel)
-    fig, ax = _figure(1, 2, size=(10.0, 4.0))
+    fig, ax = figure(1, 2, size=(10.0, 4.0))
     for i, g in enumerate(groups):
         mine = [r for r in sel if group_label(r) == g]
         ratio = [r["beta_rad_s2"] * r["trial_k_m_s"] / r["trial_v_h_m_s"] for r in mine]
@@ -164,7 +165,7 @@ def _takeoff_model(rows, folder: pathlib.Path, stem: str) -> list[str]:
     ax[0, 1].set(xscale="log", xlabel="beta / beta_trial", ylabel="real theta_h - trial theta_h (deg)",
                  title="theta_h the trial's?")
     ax[0, 0].legend(fontsize=6)
-    return _save(fig, folder, stem)
+    return save(fig, folder, stem)
 
 
 def control(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
@@ -182,8 +183,8 @@ def control(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     figures += _box(rows, "touchdown_rel_error", methods, groups, "First touchdown: error per terrain and method",
                     folder, f"{part.name}_touchdown_error_box")
     figures += _vs_target(rows, "touchdown_rel_error", methods, groups, folder, f"{part.name}_touchdown_error_vs_target")
-    lines += [f"![first-touchdown error per terrain and method]({_rel(figures[0])})", "",
-              f"![first-touchdown error against target distance]({_rel(figures[2])})", "",
+    lines += [f"![first-touchdown error per terrain and method]({rel(figures[0])})", "",
+              f"![first-touchdown error against target distance]({rel(figures[2])})", "",
               "First touchdown, absolute relative error:", ""]
     table, touchdown = _stats_table(rows, "touchdown_rel_error", methods, groups)
     lines += table + [""]
@@ -191,7 +192,7 @@ def control(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     if c.follow == "rest":
         figures += _box(rows, "rest_rel_error", methods, groups, "Rest position: error per terrain and method",
                         folder, f"{part.name}_rest_error_box")
-        lines += [f"![rest error per terrain and method]({_rel(figures[-2])})", "", "Rest position (after the bounces), "
+        lines += [f"![rest error per terrain and method]({rel(figures[-2])})", "", "Rest position (after the bounces), "
                   "absolute relative error:", ""]
         table, rest = _stats_table(rows, "rest_rel_error", methods, groups)
         lines += table + [""]
@@ -199,7 +200,7 @@ def control(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     model = _takeoff_model(rows, folder, f"{part.name}_takeoff_model")
     if model:
         figures += model
-        lines += [f"![real take-off against the trial's]({_rel(model[0])})", ""]
+        lines += [f"![real take-off against the trial's]({rel(model[0])})", ""]
     per_target = {}
     lines += ["Median signed first-touchdown error (%) by target, all terrains of this part:", "",
               "| method | " + " | ".join(f"{t:g} m" for t in c.targets_m) + " |", "|---|" + "---|" * len(c.targets_m)]

@@ -19,10 +19,13 @@ import subprocess
 import threading
 import time
 
+from hop_sim.bag.reader import format_summary, summarize
+from hop_sim.ros import names
 from hop_sim.ros.env import default_to_localhost
+from hop_sim.ros.replayer import replay
 
 READY = {"simulator": "simulator ready", "controller": "controller ready"}
-RECORDED_BEFORE_START = ("/rover/state", "/hop/takeoff", "/hop/touchdown", "/clock")
+RECORDED_BEFORE_START = (names.ROVER_STATE, names.HOP_TAKEOFF, names.HOP_TOUCHDOWN, names.CLOCK)
 
 
 def _executable(package: str, name: str) -> str:
@@ -90,16 +93,16 @@ def _plan_hop(target_m: float, heading_rad: float, timeout_s: float) -> dict:
     rclpy.init(context=context)
     try:
         node = Node("hop_demo", context=context)
-        client = node.create_client(PlanHop, "/plan_hop")
+        client = node.create_client(PlanHop, names.PLAN_HOP)
         if not client.wait_for_service(timeout_sec=20.0):
-            raise RuntimeError("/plan_hop not available within 20 s")
+            raise RuntimeError(f"{names.PLAN_HOP} not available within 20 s")
         future = client.call_async(PlanHop.Request(target_distance=target_m, heading=heading_rad, execute=True))
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         executor.spin_until_future_complete(future, timeout_sec=timeout_s)
         response = future.result()
         if response is None:
-            raise RuntimeError(f"no /plan_hop response within {timeout_s:g} s")
+            raise RuntimeError(f"no {names.PLAN_HOP} response within {timeout_s:g} s")
         return {"success": response.success, "reason": response.reason, "k_m_s": response.k,
                 "beta_rad_s2": response.beta, "predicted_v_h_m_s": response.predicted_v_h,
                 "predicted_theta_h_deg": math.degrees(response.predicted_theta_h),
@@ -129,7 +132,7 @@ def run(out_dir: pathlib.Path, target_m: float, heading_rad: float, as_json: boo
             node.wait_for((READY[node.name],), 30.0)
         recorder.wait_for(tuple(f"recording {topic} " for topic in RECORDED_BEFORE_START), 30.0)
         say(f"demo: simulator, controller and recorder up ({time.monotonic() - started:.1f} s); "
-            f"calling /plan_hop for {target_m:g} m")
+            f"calling {names.PLAN_HOP} for {target_m:g} m")
         summary.update(_plan_hop(target_m, heading_rad, timeout_s=300.0))
         # The reply can overtake the last messages of the hop on their way to the recorder.
         time.sleep(1.0)
@@ -146,10 +149,8 @@ def run(out_dir: pathlib.Path, target_m: float, heading_rad: float, as_json: boo
         say(f"k = {summary['k_m_s']:.4e} m s from the trial hop, beta = {summary['beta_rad_s2']:.3f} rad/s^2, "
             f"predicted v_h = {summary['predicted_v_h_m_s']:.5f} m/s at {summary['predicted_theta_h_deg']:.2f} deg")
     else:
-        say(f"demo: /plan_hop failed: {summary.get('reason')}")
+        say(f"demo: {names.PLAN_HOP} failed: {summary.get('reason')}")
     say(f"recording: {recording}")
-
-    from hop_sim.ros.replayer import format_summary, replay, summarize
 
     rec = summarize(recording)
     summary["recording_messages"] = rec.message_count

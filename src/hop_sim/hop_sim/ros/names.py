@@ -1,7 +1,8 @@
 """The stack's ROS names and QoS profiles, in one place (README, "The ROS 2 nodes").
 
-Every node, the recorder, the replay and the demo take their topic, service and action names
-and their QoS from here, so a name is spelled once.
+Every node, the recorder and the demo take their topic, service and action names and their
+QoS from here, so a name is spelled once (the replay publishes on the topics a recording
+names). Importing this module loads rclpy.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
 # history so a node that starts later still learns where the rover is.
 STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-# Plain reliable streams: /clock, odometry, contacts.
+# Plain reliable streams: /clock, odometry, contacts (a depth alone: rclpy's default profile,
+# keep_last, reliable, volatile).
 CLOCK_DEPTH = 100
 STREAM_DEPTH = 50

@@ -34,7 +34,6 @@ import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -46,15 +45,9 @@ from hop_msgs.srv import PlaceRover
 
 from hop_sim import config, scenario
 from hop_sim.ros import convert as ros_convert
+from hop_sim.ros import names
 from hop_sim.ros.node import reject_unknown_parameters, run_node
-from hop_sim.sim.hop import HopResult
-
-EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
-# The state stream is reliable so a recorder keeps every sample; transient_local with a short
-# history so a node that starts later still learns where the rover is.
-STATE_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+from hop_sim.sim.hop import HopResult, HopSimulation
 
 NODE_PARAMETERS = {"state_rate_hz": 20.0, "flight_state_rate_hz": 1.0, "real_time_factor": 0.0}
 
@@ -95,9 +88,9 @@ class SimulatorNode(Node):
                        for key, default in NODE_PARAMETERS.items()}
         for key in ("state_rate_hz", "flight_state_rate_hz"):
             if not node_params[key] > 0:
-                raise config.ConfigError(f"{key} = {node_params[key]!r}: must be > 0")
+                raise config.ConfigError(key, node_params[key], "must be > 0")
         if not node_params["real_time_factor"] >= 0:
-            raise config.ConfigError(f"real_time_factor = {node_params['real_time_factor']!r}: must be >= 0")
+            raise config.ConfigError("real_time_factor", node_params["real_time_factor"], "must be >= 0")
         self.rates = node_params
         reject_unknown_parameters(self)
         self.scenario = scenario.build(self.cfg)
@@ -108,26 +101,26 @@ class SimulatorNode(Node):
         self.hop_id = 0
         self._busy = threading.Lock()
 
-        self.pub_clock = self.create_publisher(Clock, "/clock", 100)
-        self.pub_state = self.create_publisher(RoverState, "/rover/state", STATE_QOS)
-        self.pub_odom = self.create_publisher(Odometry, "/rover/odom", 50)
-        self.pub_contacts = self.create_publisher(ContactArray, "/rover/contacts", 50)
-        self.pub_marker = self.create_publisher(Marker, "/rover/marker", STATE_QOS)
-        self.pub_takeoff = self.create_publisher(TakeoffEvent, "/hop/takeoff", EVENT_QOS)
-        self.pub_touchdown = self.create_publisher(TouchdownEvent, "/hop/touchdown", EVENT_QOS)
-        self.pub_terrain = self.create_publisher(MarkerArray, "/terrain/markers", EVENT_QOS)
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, names.CLOCK_DEPTH)
+        self.pub_state = self.create_publisher(RoverState, names.ROVER_STATE, names.STATE_QOS)
+        self.pub_odom = self.create_publisher(Odometry, names.ROVER_ODOM, names.STREAM_DEPTH)
+        self.pub_contacts = self.create_publisher(ContactArray, names.ROVER_CONTACTS, names.STREAM_DEPTH)
+        self.pub_marker = self.create_publisher(Marker, names.ROVER_MARKER, names.STATE_QOS)
+        self.pub_takeoff = self.create_publisher(TakeoffEvent, names.HOP_TAKEOFF, names.EVENT_QOS)
+        self.pub_touchdown = self.create_publisher(TouchdownEvent, names.HOP_TOUCHDOWN, names.EVENT_QOS)
+        self.pub_terrain = self.create_publisher(MarkerArray, names.TERRAIN_MARKERS, names.EVENT_QOS)
 
         hop_group = MutuallyExclusiveCallbackGroup()
-        self.create_service(PlaceRover, "/simulator/place_rover", self._place, callback_group=hop_group)
+        self.create_service(PlaceRover, names.PLACE_ROVER, self._place, callback_group=hop_group)
         self._action = ActionServer(
-            self, ExecuteHop, "/simulator/execute_hop", execute_callback=self._execute,
+            self, ExecuteHop, names.EXECUTE_HOP, execute_callback=self._execute,
             goal_callback=self._accept_goal, cancel_callback=lambda _goal: CancelResponse.REJECT,
             callback_group=ReentrantCallbackGroup())
 
         # While idle, simulation time stands still; /clock repeats it so nodes and recorders
         # that start later learn the current time.
         self.create_timer(0.5, self._idle_clock, callback_group=hop_group)
-        self.pub_terrain.publish(ros_convert.terrain_markers(self.scenario.simulation.terrain))
+        self.pub_terrain.publish(ros_convert.terrain_markers(self.simulation.terrain))
         self._publish_state(self.t, self.y, RoverState.PHASE_RESTING)
         self.get_logger().info(
             f"simulator ready: terrain {self.cfg['terrain.preset']}, mu {self.cfg['contact.friction_mu']}, "
@@ -139,7 +132,7 @@ class SimulatorNode(Node):
             element_count = len(self.simulation.contact_state(y)[0])
         self.pub_clock.publish(Clock(clock=ros_convert.stamp(t)))
         state = ros_convert.rover_state(t, y, self.wheels, element_count, phase,
-                                        self.scenario.simulation.gravity.spin_rad_s)
+                                        self.simulation.gravity.spin_rad_s)
         self.pub_state.publish(state)
         self.pub_odom.publish(ros_convert.odometry(state))
         self.pub_marker.publish(ros_convert.hull_marker(t, y, self.simulation.hull))
@@ -200,6 +193,17 @@ class SimulatorNode(Node):
             self.pub_clock.publish(Clock(clock=ros_convert.stamp(self.t)))
 
     # --- services and actions --------------------------------------------------------------
+    def _hop_simulation(self, max_sim_time: float) -> HopSimulation:
+        """The configured simulation with the goal's time limit (``max_sim_time`` > 0, else
+        ``hop.max_time_s``), a new object when it differs: the configured one stays as built."""
+        configured = self.simulation
+        max_time = max_sim_time if max_sim_time > 0 else self.cfg["hop.max_time_s"]
+        hop = dataclasses.replace(configured.hop, max_time_s=max_time)
+        if hop == configured.hop:
+            return configured
+        return HopSimulation(configured.model, configured.contact, configured.terrain,
+                             configured.gravity, configured.integrator, hop)
+
     def _accept_goal(self, _goal) -> GoalResponse:
         return GoalResponse.REJECT if self._busy.locked() else GoalResponse.ACCEPT
 
@@ -217,10 +221,9 @@ class SimulatorNode(Node):
                 goal_handle.abort()
                 response.message = str(exc).splitlines()[0]
                 return response
-            max_time = goal.max_sim_time if goal.max_sim_time > 0 else self.cfg["hop.max_time_s"]
-            self.simulation.hop = dataclasses.replace(self.simulation.hop, max_time_s=max_time)
+            simulation = self._hop_simulation(goal.max_sim_time)
             self.hop_id += 1
-            result = self.simulation.run(self.y, brake, t0=self.t, follow="rest")
+            result = simulation.run(self.y, brake, t0=self.t, follow="rest")
             self._stream(result, brake, goal_handle)
             self.t, self.y = result.final_time_s, result.final_state
             if result.takeoff is not None:

@@ -1,4 +1,4 @@
-"""Exact free flight of the rover between contacts, and its events (paper eqs. 1, 4, 5).
+"""Exact free flight of the rover between contacts (paper eqs. 1, 4, 5).
 
 When it applies
 ---------------
@@ -28,51 +28,6 @@ checks it against DOP853 at rtol 1e-13.
 In the paper's hop the braked y pair still spins at ~518 rad/s relative to the shell, so
 ``|n| ~ 78 rad/s``: an integrator must resolve that nutation over a flight of ~600 s, the
 closed form does not.
-
-Events
-------
-Touchdown is the first time the terrain's signed gap of the placed hull turns negative
-(``first_contact``). It is located without stepping through the flight, by bisection of the
-flight interval into pieces that are either *cleared* or *bracket* the first sign change:
-
-- a piece is cleared without looking at the terrain's gap when no hull point can reach the
-  terrain over it: the centre of mass' lowest height on the piece, minus the hull radius,
-  is above ``terrain.top_height_near`` over the disc the centre of mass sweeps (widened by
-  the hull radius). That is most of a hop: only its ends are evaluated;
-- otherwise the gap is evaluated at the piece's ends ``a, b`` and bounded below on the
-  piece. Every hull point moves at most ``V = max(|v(a)|, |v(b)|) + |w| rho`` (``|v|`` is
-  convex along the parabola, ``|w|`` is constant in flight, ``rho`` the hull radius), so a
-  gap that changes no faster than the fastest hull point moves stays above
-  ``(gap(a) + gap(b) - V (b - a)) / 2``. Over flat ground the gap is the lowest vertex
-  height, a minimum of functions whose second derivative is at most
-  ``A = |g| + rho (|w|^2 + |n x w|)`` (gravity, centripetal and nutation accelerations), so
-  it also stays above ``min(gap(a), gap(b)) - A (b - a)^2 / 8``: the bound that keeps near
-  misses cheap. The piece is cleared when its bound is above ``-CONTACT_TOL_M``; else it is
-  halved.
-- the first piece, left to right, whose right end has a negative gap and that is short
-  enough for no dip inside it to exceed ``CONTACT_TOL_M`` brackets the touchdown;
-  ``brentq`` finds it.
-
-So a contact that goes deeper than ``CONTACT_TOL_M`` (1e-13 m, the integrator's absolute
-tolerance on positions and a ten-thousandth of the resting penetration) cannot be missed
-over flat ground, where both bounds are exact. A rock's gap (``terrain.RockTerrain.gap``, a
-separating-axis value) also changes through the turning of the rover's own face and edge
-directions, by up to about ``|w|`` times the distance to the rock, and is not smooth: the
-rate bound alone applies, and for a tumbling rover next to a rock it is not strict, so a
-grazing touch between two evaluations could be missed there; a near miss of a rock also
-costs about ``V / clearance`` evaluations per second of it, so after ``MAX_GAP_EVALUATIONS``
-the search gives up (``FlightGrazes``) and the flight is integrated instead. The integrator has the same
-kind of risk at the scale of its steps (it tests the gap's sign at step ends only).
-
-The take-off's confirmations (``simulate.py``) are the apex, in closed form
-(``apex_time``), and the clearance, the first upward crossing of
-``z - rho - top_height_near(x, y, rho)``, bracketed on the flight's sample grid and refined
-by ``brentq`` (``clearance_time``); over flat ground that function only rises before the
-apex, so the first sign change on any grid is its only root.
-
-The time series of a flight is sampled (``sample_times``) so that linear interpolation
-between samples stays within ``SAMPLE_TOL_M`` of every hull point; events and the final
-state come from the closed form, not from the samples.
 
 Point-mass gravity (``PointMassFlight``)
 ----------------------------------------
@@ -121,15 +76,19 @@ nutation). These bounds hold for the integrated path, whose own error is ~1e-11 
 flight of minutes: a contact shallower than that is as uncertain here as in the integrator.
 
 The apex is the first time ``v . up`` turns non-positive, ``up = -g(r) / |g(r)|`` as in
-``simulate.up_direction`` (the radial direction from ``c``, not the effective gravity's):
+``hop.up_direction`` (the radial direction from ``c``, not the effective gravity's):
 its sign change is found on the grid of each step and refined by ``brentq`` on the dense
 output. The search stops at the flight's *horizon*, the end of the first DOP853 step at
 which the centre of mass is two hull radii under ``z = 0`` (``PointMassFlight.reach``):
 the point mass sits under the terrain (``R`` metres down, the 1/r^2 singularity with it), so
-the path is not followed further down. ``first_contact`` that finds no touchdown before the
-horizon, when asked for a later end, raises ``FlightUnresolved`` (the integrator takes the
-flight; on a terrain based on the plane ``z = 0``, which every terrain here is, the gap at
-the horizon is negative, so this does not happen), and ``clearance_time`` looks no further.
+the path is not followed further down. ``flight_events.first_contact`` that finds no
+touchdown before the horizon, when asked for a later end, raises ``FlightUnresolved`` (the
+integrator takes the flight; on a terrain based on the plane ``z = 0``, which every terrain
+here is, the gap at the horizon is negative, so this does not happen), and
+``flight_events.clearance_time`` looks no further.
+
+The events of a flight (touchdown, apex, clearance) and its sampling are located on these
+solutions by ``flight_events.py``.
 """
 
 from __future__ import annotations
@@ -148,22 +107,11 @@ from hop_sim.sim.ballistic import _rhs as _com_rhs
 from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, wheel_momentum
 from hop_sim.model.gravity import GravityModel, PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
-from hop_sim.model.terrain import FlatTerrain
 
-__all__ = ["CONTACT_TOL_M", "MAX_GAP_EVALUATIONS", "SAMPLE_TOL_M", "FlightGrazes", "FlightStartsInContact",
-           "FlightUnresolved", "FreeFlight", "PointMassFlight",
-           "apex_time", "clearance_time", "first_contact", "sample_times"]
-
-CONTACT_TOL_M = 1e-13
-"""Deepest penetration (m) a contact between two gap evaluations could reach unnoticed."""
-
-SAMPLE_TOL_M = 1e-4
-"""Largest distance (m) of a hull point from the linear interpolation of the time series."""
+__all__ = ["FLOOR_RADII", "FlightUnresolved", "FreeFlight", "PointMassFlight"]
 
 # Inertia counts as isotropic within this relative spread; beyond it w x (I w) is not zero.
 _ISOTROPY_RTOL = 1e-12
-# A piece shorter than this many ulps of its end time cannot be split further.
-_ULPS = 4.0
 
 # Point-mass flights: the centre of mass' integration (DOP853) and the horizon (see
 # PointMassFlight.reach). DOP853's own error over a 300 s Ryugu flight at these tolerances
@@ -174,29 +122,13 @@ _COM_MAX_SPAN_S = 1e9
 _COM_MAX_STEPS = 100_000
 # Points per DOP853 step on which the bounds and the apex are evaluated.
 _COM_SUBSAMPLES = 8
-# The horizon: the centre of mass this many hull radii below z = 0, the whole hull under it.
-_FLOOR_RADII = 2.0
-
-MAX_GAP_EVALUATIONS = 2_000
-"""Gap evaluations after which ``first_contact`` gives a flight up (``FlightGrazes``), about
-50 ms of them on a rock field. The flights of 32 take-offs on four rock presets took 135
-(median) to 527 evaluations to their apex."""
+FLOOR_RADII = 2.0
+"""The horizon of a point-mass flight: its centre of mass this many hull radii below z = 0,
+the whole hull under it (``PointMassFlight.reach``)."""
 
 
 class FlightUnresolved(RuntimeError):
     """The closed-form event search cannot settle this flight: leave it to the integrator."""
-
-
-class FlightStartsInContact(FlightUnresolved):
-    """The gap is not positive at the flight's start and the flight never clears it: the
-    segment is contact, not flight (a grazing contact end); leave it to the integrator."""
-
-
-class FlightGrazes(FlightUnresolved):
-    """The search took more than ``MAX_GAP_EVALUATIONS`` gap evaluations: the hull skims the
-    terrain (a rover turning on a rock's face nanometres off it, say), where the rate bound
-    clears only pieces of about ``gap / V`` seconds; the integrator, which tests the gap at
-    its steps, is cheaper there."""
 
 
 def _quat_mul(p: NDArray[np.float64], q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -371,7 +303,7 @@ class PointMassFlight:
         self.nutation_rad_s = nutation_rad_s
         self.hull_radius_m = hull_radius_m
         self.spin_rad_s = np.array(gravity.spin_rad_s, dtype=float)
-        self.floor_m = -_FLOOR_RADII * hull_radius_m
+        self.floor_m = -FLOOR_RADII * hull_radius_m
         self.com_evaluations = 0
         com_rhs = _com_rhs(gravity)
 
@@ -564,7 +496,7 @@ class PointMassFlight:
 
     def apex_time(self) -> float | None:
         """The first time the centre of mass stops rising along the local vertical (against
-        gravity at r, as ``simulate.up_direction``), if it rises at the start; ``None``
+        gravity at r, as ``hop.up_direction``), if it rises at the start; ``None``
         otherwise, or if it does not stop before the horizon. The distance from ``c`` is the
         same in the inertial frame, where the orbit is a conic: an escaping centre of mass
         that recedes never stops, and a bound one stops within half an orbit."""
@@ -600,130 +532,3 @@ class PointMassFlight:
         except FlightUnresolved:
             # first_contact gives the flight up too, unless the apex is past its end anyway.
             return None
-
-
-def apex_time(flight: FreeFlight | PointMassFlight) -> float | None:
-    """The time the centre of mass stops rising along the local vertical (against ``g``),
-    if it is rising at the flight's start; ``None`` otherwise."""
-    if isinstance(flight, PointMassFlight):
-        return flight.apex_time()
-    g = flight.gravity_m_s2
-    g_norm = float(np.linalg.norm(g))
-    if g_norm == 0.0:
-        return None
-    rise = -float(flight.y0[3:6] @ g) / g_norm
-    return flight.t0_s + rise / g_norm if rise > 0.0 else None
-
-
-def sample_times(flight: FreeFlight | PointMassFlight, t_end: float, radius_m: float) -> NDArray[np.float64]:
-    """Times from the flight's start to ``t_end``, both included, evenly spaced so that a hull
-    point strays at most ``SAMPLE_TOL_M`` from the chord between samples (``accel dt^2 / 8``)."""
-    span = t_end - flight.t0_s
-    if isinstance(flight, PointMassFlight):
-        flight.reach(span)  # the bounds cover what is integrated
-    accel = flight.point_accel_bound(radius_m)
-    step = math.sqrt(8.0 * SAMPLE_TOL_M / accel) if accel > 0.0 else math.inf
-    count = max(1, math.ceil(span / step)) if span > 0.0 else 1
-    return flight.t0_s + np.linspace(0.0, span, count + 1)
-
-
-def clearance_time(flight: FreeFlight | PointMassFlight, terrain, radius_m: float, t_end: float) -> float | None:
-    """First upward crossing, before ``t_end``, of ``z - radius - terrain.top_height_near(x, y,
-    radius)``: from then on no hull point can touch the terrain before the apex. ``None`` if
-    it does not cross on the flight's sample grid (in point-mass gravity, up to the flight's
-    horizon, ``PointMassFlight.reach``)."""
-    if isinstance(flight, PointMassFlight):
-        try:
-            t_end = flight.t0_s + flight.reach(t_end - flight.t0_s)
-            flight.point_accel_bound(radius_m)
-        except FlightUnresolved:
-            return None  # and first_contact gives the flight up too
-
-    def clearance(tau: float) -> float:
-        r = flight.com(tau)
-        return float(r[2] - radius_m - terrain.top_height_near(r[0], r[1], radius_m))
-
-    grid = sample_times(flight, t_end, radius_m) - flight.t0_s
-    before = clearance(grid[0])
-    for a, b in zip(grid[:-1], grid[1:]):
-        after = clearance(b)
-        if before <= 0.0 <= after and (before < 0.0 or after > 0.0):
-            root = b if after == 0.0 else a if before == 0.0 else brentq(clearance, a, b, xtol=1e-15)
-            return flight.t0_s + root
-        before = after
-    return None
-
-
-def first_contact(flight: FreeFlight | PointMassFlight, terrain, hull_vertices: NDArray[np.float64], t_end: float,
-                  tol_m: float = CONTACT_TOL_M) -> float | None:
-    """The first time in ``(t0, t_end]`` the terrain's gap of the flying hull turns negative
-    (the module docstring gives the rule and its guarantee), or ``None``. ``terrain`` answers
-    ``gap`` and ``top_height_near`` (``simulate.TerrainModel``); ``hull_vertices`` (N, 3) are
-    the rover's, about its centre of mass in body axes.
-
-    Raises ``FlightStartsInContact`` when the gap is negative at the start and no positive gap
-    is found before it turns down again: the segment is not a flight; ``FlightGrazes`` after
-    ``MAX_GAP_EVALUATIONS`` evaluations of the gap.
-    """
-    radius = float(np.linalg.norm(hull_vertices, axis=1).max())
-    # A point-mass flight is integrated (and bounded) only up to its horizon: no touchdown
-    # before it is an unresolved flight, not a flight without touchdown.
-    tau_asked = t_end - flight.t0_s
-    tau_end = flight.reach(tau_asked)
-    # Only the ground's gap (the lowest vertex height) is known to be a minimum of smooth
-    # functions; for other terrains the curvature bound does not hold.
-    accel = flight.point_accel_bound(radius) if isinstance(terrain, FlatTerrain) else math.inf
-    horizontal_g = flight.horizontal_accel_bound()
-    gaps: dict[float, float] = {}
-
-    def gap(tau: float) -> float:
-        if tau not in gaps:
-            if len(gaps) >= MAX_GAP_EVALUATIONS:
-                raise FlightGrazes(f"flight from t = {flight.t0_s:.9g} s: no touchdown or clearance decided in "
-                                   f"{MAX_GAP_EVALUATIONS} gap evaluations, by t = {flight.t0_s + tau:.9g} s")
-            gaps[tau] = float(terrain.gap(flight.vertices(tau, hull_vertices)))
-        return gaps[tau]
-
-    def out_of_reach(a: float, b: float) -> bool:
-        start, end = flight.com(a)[0:2], flight.com(b)[0:2]
-        mid = 0.5 * (start + end)
-        # The centre of mass' horizontal path over [a, b] stays within half its chord, plus
-        # the horizontal gravity's sag, of the chord's middle.
-        reach = radius + 0.5 * math.hypot(*(end - start)) + horizontal_g * (b - a) ** 2 / 8.0
-        return flight.lowest_com_height(a, b) - radius > terrain.top_height_near(mid[0], mid[1], reach)
-
-    if tau_end <= 0.0:
-        return None
-    # Pieces still to examine, the leftmost last; everything left of the piece on top is clear.
-    pieces = [(0.0, tau_end)]
-    while pieces:
-        a, b = pieces.pop()
-        if out_of_reach(a, b):
-            continue
-        # A flight starts where a contact ends, at a gap of zero up to the event's rounding.
-        g_a, g_b = max(gap(a), 0.0), gap(b)
-        width = b - a
-        speed = flight.point_speed_bound(a, b, radius)
-        sag = accel * width * width / 8.0 if math.isfinite(accel) else math.inf
-        # Deepest the gap can dip below its ends' values inside the piece, by either bound.
-        unseen = min(0.5 * speed * width, sag)
-        indivisible = width <= _ULPS * np.spacing(max(abs(b), 1.0))
-        if g_b >= 0.0:
-            lowest = max(0.5 * (g_a + g_b - speed * width), min(g_a, g_b) - sag)
-            if lowest > -tol_m or indivisible:
-                continue
-        elif unseen <= tol_m or indivisible:
-            if gap(a) <= 0.0:
-                raise FlightStartsInContact(
-                    f"flight from t = {flight.t0_s:.9g} s: gap {gap(a):.3g} m at t = {flight.t0_s + a:.9g} s "
-                    f"and {g_b:.3g} m at t = {flight.t0_s + b:.9g} s, no positive gap before")
-            return flight.t0_s + brentq(gap, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps)
-        mid = 0.5 * (a + b)
-        pieces += [(mid, b), (a, mid)]
-    if isinstance(flight, PointMassFlight) and not flight.bound:
-        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: the centre of mass escapes, no touchdown "
-                               f"by t = {flight.t0_s + tau_end:.9g} s")
-    if tau_end < tau_asked:
-        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: no touchdown found before the centre of mass "
-                               f"sank {_FLOOR_RADII:g} hull radii below z = 0, at t = {flight.t0_s + tau_end:.9g} s")
-    return None

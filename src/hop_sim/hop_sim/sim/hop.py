@@ -44,46 +44,38 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from hop_sim.errors import SimulationError
 from hop_sim.model.attitude import rotation_matrix
 from hop_sim.model.contact import ContactParams, contact_wrench
 from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
-from hop_sim.sim.flight import FlightUnresolved, FreeFlight, apex_time, clearance_time, first_contact, sample_times
+from hop_sim.config import DEFAULTS
+from hop_sim.sim.flight import FlightUnresolved, FreeFlight
+from hop_sim.sim.flight_events import apex_time, clearance_time, first_contact, sample_times
 from hop_sim.model.flywheel import BrakeCommand
-from hop_sim.model.geometry import ContactElements, ConvexPolyhedron
+from hop_sim.model.geometry import ConvexPolyhedron
 from hop_sim.model.gravity import GravityModel
 from hop_sim.model.rover import RoverModel
+from hop_sim.model.terrain import Terrain
 
 _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
-
-
-class TerrainModel(Protocol):
-    def elements(self, hull: ConvexPolyhedron) -> ContactElements: ...
-    def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64], params: ContactParams,
-               spin: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
-    def gap(self, vertices: NDArray[np.float64]) -> float: ...
-    def top_height_near(self, x_m: float, y_m: float, radius_m: float) -> float: ...
-
-
-class SimulationError(RuntimeError):
-    """The integration failed (diverged, step size underflow, non-finite state)."""
 
 
 @dataclass(frozen=True)
 class IntegratorSettings:
     """How the hop is integrated. ``analytic_flight``: evaluate free flight in closed form
-    where ``flight.FreeFlight`` applies (False integrates it too, to compare the two)."""
+    where ``flight.FreeFlight`` applies (False integrates it too, to compare the two).
+    Defaults: ``config.DEFAULTS``; ``max_step_s`` is unlimited (``integrator.max_step_s = 0``)."""
 
-    method: str = "LSODA"
-    rtol: float = 1e-8
-    atol_scale: float = 1.0
+    method: str = DEFAULTS["integrator.method"]
+    rtol: float = DEFAULTS["integrator.rtol"]
+    atol_scale: float = DEFAULTS["integrator.atol_scale"]
     max_step_s: float = math.inf
-    max_rhs_evaluations: int = 500_000
+    max_rhs_evaluations: int = DEFAULTS["integrator.max_rhs_evaluations"]
     analytic_flight: bool = True
 
     def __post_init__(self) -> None:
@@ -103,9 +95,11 @@ class IntegratorSettings:
 
 @dataclass(frozen=True)
 class HopSettings:
-    max_time_s: float = 3000.0
-    settle_speed_m_s: float = 1e-4
-    settle_time_s: float = 2.0
+    """How far a hop is followed and when the rover is at rest; defaults ``config.DEFAULTS``."""
+
+    max_time_s: float = DEFAULTS["hop.max_time_s"]
+    settle_speed_m_s: float = DEFAULTS["hop.settle_speed_m_s"]
+    settle_time_s: float = DEFAULTS["hop.settle_time_s"]
 
     def __post_init__(self) -> None:
         for key in ("max_time_s", "settle_speed_m_s", "settle_time_s"):
@@ -187,10 +181,39 @@ def takeoff_angle(velocity: NDArray[np.float64], up: NDArray[np.float64]) -> flo
     return math.atan2(vertical, horizontal)
 
 
-class HopSimulation:
-    """A rover on a terrain under gravity: integrates hops from a given state."""
+class _Evaluations:
+    """Right-hand-side evaluations of one integration (a ``run``, ``settle`` or ``trajectory``),
+    held to ``integrator.max_rhs_evaluations``; ``run`` reports them in its ``HopResult``."""
 
-    def __init__(self, model: RoverModel, contact: ContactParams, terrain: TerrainModel,
+    __slots__ = ("count",)
+
+    def __init__(self) -> None:
+        self.count = 0
+
+
+@dataclass
+class _Progress:
+    """A run between two segments: where the rover is, the states so far and what the hop
+    has seen (the take-off candidate, micro-contacts, since when it has been calm)."""
+
+    t: float
+    y: NDArray[np.float64]
+    in_contact: bool
+    contact_since: float | None
+    result: HopResult
+    ts: list[NDArray[np.float64]]
+    ys: list[NDArray[np.float64]]
+    candidate: Takeoff | None = None
+    takeoff_state: NDArray[np.float64] | None = None
+    micro_contacts: int = 0
+    calm_since: float | None = None
+
+
+class HopSimulation:
+    """A rover on a terrain under gravity: integrates hops from a given state. The model and
+    the settings are fixed at construction; every integration is a function of its arguments."""
+
+    def __init__(self, model: RoverModel, contact: ContactParams, terrain: Terrain,
                  gravity: GravityModel, integrator: IntegratorSettings = IntegratorSettings(),
                  hop: HopSettings = HopSettings()) -> None:
         self.model = model
@@ -201,7 +224,6 @@ class HopSimulation:
         self.hop = hop
         self.hull = ConvexPolyhedron.from_vertices(model.hull_vertices)
         self.hull_radius_m = float(np.linalg.norm(model.hull_vertices, axis=1).max())
-        self.rhs_evaluations = 0
 
     # --- contact, as the dynamics see it -------------------------------------------------
     def placed_hull(self, y: NDArray[np.float64]) -> ConvexPolyhedron:
@@ -222,11 +244,11 @@ class HopSimulation:
         rot = rotation_matrix(y[6:10])
         return self.terrain.gap(self.model.hull_vertices @ rot.T + y[0:3])
 
-    def _fun(self, brake: BrakeLaw | None, t_ref: float = 0.0):
+    def _fun(self, brake: BrakeLaw | None, evaluations: _Evaluations, t_ref: float = 0.0):
         """The integrator's right-hand side ``fun(t, y)``: ``dynamics.rhs`` with the contact
         wrench of ``terrain.wrench``, for wheels in one smooth piece of the brake law (a
         ``BrakePhase`` or ``None``), whose momentum is linear in time: taken at ``t_ref`` with
-        its rate."""
+        its rate. Each call counts in ``evaluations``."""
         model, gravity, terrain, contact, hull = self.model, self.gravity, self.terrain, self.contact, self.hull
         mass, inertia, inertia_inv = model.mass_kg, model.inertia, model.inertia_inv
         spin, center = gravity.spin_rad_s, gravity.center_m
@@ -234,8 +256,8 @@ class HopSimulation:
         budget = self.integrator.max_rhs_evaluations
 
         def fun(t, y):
-            self.rhs_evaluations += 1
-            if self.rhs_evaluations > budget:
+            evaluations.count += 1
+            if evaluations.count > budget:
                 raise SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
                                       f"right-hand-side evaluations by t = {t:.6g} s (stalled)")
             force, moment = terrain.wrench(hull, y, contact, spin)
@@ -255,8 +277,9 @@ class HopSimulation:
         cuts = [t0, *sorted(b for b in (brake.breakpoints if brake is not None else ()) if t0 < b < t_end), t_end]
         y = np.asarray(y0, dtype=float)
         ts, ys = [np.array([t0])], [y[:, None]]
+        evaluations = _Evaluations()
         for a, b in zip(cuts[:-1], cuts[1:]):
-            fun = self._fun(brake.phase(a) if brake is not None else None, a)
+            fun = self._fun(brake.phase(a) if brake is not None else None, evaluations, a)
             sol = solve_ivp(fun, (a, b), y, method=self.integrator.method, rtol=self.integrator.rtol,
                             atol=atol, max_step=self.integrator.max_step_s)
             if sol.status == -1:
@@ -270,27 +293,42 @@ class HopSimulation:
     def run(self, y0: NDArray[np.float64], brake: BrakeCommand | None, t0: float = 0.0,
             follow: str = "rest") -> HopResult:
         """Integrate from ``y0`` at ``t0`` with ``brake``; ``follow`` is ``"takeoff"``,
-        ``"touchdown"`` or ``"rest"`` (how far to follow the hop)."""
+        ``"touchdown"`` or ``"rest"`` (how far to follow the hop). The run goes segment by
+        segment (``_next_segment``), each ending at an event, a brake breakpoint or a rest
+        check, and reads the hop from where each one stopped (``_record``)."""
         if follow not in ("takeoff", "touchdown", "rest"):
             raise ValueError(f"follow = {follow!r}: must be takeoff, touchdown or rest")
-        self.rhs_evaluations = 0
-        settings, hop = self.integrator, self.hop
-        atol = _ATOL * settings.atol_scale
+        hop = self.hop
         t_brake = brake.t_start_s if brake is not None else t0
         t_end = t0 + hop.max_time_s
         breakpoints = sorted(b for b in (brake.breakpoints if brake is not None else ()) if t0 < b < t_end)
-
-        result = HopResult(ok=False, error=None)
-        ts: list[NDArray[np.float64]] = [np.array([t0])]
-        ys: list[NDArray[np.float64]] = [np.asarray(y0, dtype=float)[:, None]]
-        t, y = t0, np.asarray(y0, dtype=float).copy()
+        y = np.asarray(y0, dtype=float).copy()
         in_contact = self.gap(y) < 0.0
-        contact_since = t if in_contact else None
-        candidate: Takeoff | None = None
-        takeoff_state: NDArray[np.float64] | None = None
-        micro_contacts = 0
-        calm_since: float | None = None
+        run = _Progress(t=t0, y=y, in_contact=in_contact, contact_since=t0 if in_contact else None,
+                        result=HopResult(ok=False, error=None), ts=[np.array([t0])],
+                        ys=[np.asarray(y0, dtype=float)[:, None]])
+        evaluations = _Evaluations()
+        events = self._events()
+        while run.t < t_end:
+            segment = self._next_segment(run, brake, breakpoints, t_end, follow, events, evaluations)
+            if segment is None or self._record(run, segment, follow, t_brake):
+                break
+        else:
+            run.result.error = (f"hop not finished within hop.max_time_s = {hop.max_time_s:g} s "
+                                f"(follow = {follow})")
+        result = run.result
+        if run.in_contact and run.contact_since is not None:
+            result.contact_intervals.append((run.contact_since, run.t))
+        result.final_state = run.y
+        result.final_time_s = run.t
+        result.rhs_evaluations = evaluations.count
+        result.t = np.concatenate(run.ts)
+        result.y = np.concatenate(run.ys, axis=1)
+        return result
 
+    def _events(self):
+        """The run's event functions for ``solve_ivp``: the gap (its direction set per segment:
+        contact end or start), the apex and the clearance (both confirm a take-off)."""
         def gap_event(_t, yy):
             return self.gap(yy)
         gap_event.terminal = True
@@ -305,92 +343,106 @@ class HopSimulation:
             return float(yy[2] - r - self.terrain.top_height_near(yy[0], yy[1], r))
         clear_event.terminal = True
         clear_event.direction = 1.0
+        return gap_event, apex_event, clear_event
 
-        while t < t_end:
-            gap_event.direction = 1.0 if in_contact else -1.0
-            events = [gap_event]
-            watching_apex = (not in_contact) and candidate is not None and result.takeoff is None
-            if watching_apex:
-                events += [apex_event, clear_event]
-            segment_end = next((b for b in breakpoints if b > t + 1e-15), t_end)
-            if in_contact and follow == "rest":
-                segment_end = min(segment_end, t + hop.settle_time_s)
-            # The brake law is smooth within a segment; its piece is taken at the segment start
-            # so the solver's last stage, at a breakpoint, still sees this piece.
-            piece = brake.phase(t) if brake is not None else None
-            flight = (FreeFlight.start(t, y, self.model, self.gravity, piece)
-                      if settings.analytic_flight and not in_contact else None)
-            try:
-                segment = None if flight is None else self._fly(flight, segment_end, watching_apex)
-                if segment is None:
-                    sol = solve_ivp(self._fun(piece, t), (t, segment_end), y, method=settings.method,
-                                    rtol=settings.rtol, atol=atol, events=events, max_step=settings.max_step_s)
-                    if sol.status == -1 or not np.all(np.isfinite(sol.y)):
-                        result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"
-                        break
-                    stopped = sol.status == 1
-                    hit = ("gap" if stopped and len(sol.t_events[0]) > 0 else
-                           "apex" if stopped and watching_apex and len(sol.t_events[1]) + len(sol.t_events[2]) > 0
-                           else None)
-                    segment = _Segment(sol.t, sol.y, hit)
-            except (SimulationError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
-                result.error = f"integration failed at t = {t:.6g} s: {exc}"
-                break
-            ts.append(segment.t[1:])
-            ys.append(segment.y[:, 1:])
-            t, y = float(segment.t[-1]), segment.y[:, -1].copy()
-            y[6:10] /= np.linalg.norm(y[6:10])
+    def _next_segment(self, run: _Progress, brake: BrakeCommand | None, breakpoints: list[float], t_end: float,
+                      follow: str, events, evaluations: _Evaluations) -> _Segment | None:
+        """The run's next segment from ``run.t``: the closed-form flight where it applies
+        (``_fly``), else integrated (``_integrate``). ``None`` when the integration fails, with
+        ``run.result.error`` set."""
+        gap_event, apex_event, clear_event = events
+        gap_event.direction = 1.0 if run.in_contact else -1.0
+        active = [gap_event]
+        watching_apex = (not run.in_contact) and run.candidate is not None and run.result.takeoff is None
+        if watching_apex:
+            active += [apex_event, clear_event]
+        t, y = run.t, run.y
+        segment_end = next((b for b in breakpoints if b > t + 1e-15), t_end)
+        if run.in_contact and follow == "rest":
+            segment_end = min(segment_end, t + self.hop.settle_time_s)
+        # The brake law is smooth within a segment; its piece is taken at the segment start
+        # so the solver's last stage, at a breakpoint, still sees this piece.
+        piece = brake.phase(t) if brake is not None else None
+        flight = (FreeFlight.start(t, y, self.model, self.gravity, piece)
+                  if self.integrator.analytic_flight and not run.in_contact else None)
+        try:
+            segment = None if flight is None else self._fly(flight, segment_end, watching_apex)
+            if segment is None:
+                segment = self._integrate(run, piece, segment_end, active, watching_apex, evaluations)
+        except (SimulationError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            run.result.error = f"integration failed at t = {t:.6g} s: {exc}"
+            return None
+        return segment
 
-            hit_gap = segment.hit == "gap"
-            hit_apex = segment.hit == "apex"
-            if follow == "rest" and result.takeoff is not None:
-                calm_since = self._update_calm(segment, calm_since)
-            if hit_gap and in_contact:
-                in_contact = False
-                result.contact_intervals.append((contact_since, t))
-                if result.takeoff is None:
-                    up = up_direction(self.gravity, y[0:3])
-                    v = y[3:6]
-                    candidate = Takeoff(
-                        time_s=t - t_brake, v_h_m_s=float(np.linalg.norm(v)),
-                        theta_h_rad=takeoff_angle(v, up), position_m=tuple(y[0:3]),
-                        velocity_m_s=tuple(v), body_rates_rad_s=tuple(y[10:13]),
-                        micro_contacts=micro_contacts)
-                    takeoff_state = y.copy()
-            elif hit_gap:
-                in_contact = True
-                contact_since = t
-                if result.takeoff is None:
-                    micro_contacts += 1
-                    candidate = None
-                else:
-                    result.bounces += 1
-                    if result.touchdown is None:
-                        result.touchdown = self._touchdown(t - t_brake, y, takeoff_state)
-                        if follow == "touchdown":
-                            result.ok = True
-                            break
-            elif hit_apex:
-                result.takeoff = candidate
-                if follow == "takeoff":
-                    result.ok = True
-                    break
-            if (follow == "rest" and calm_since is not None and t - calm_since >= hop.settle_time_s
-                    and (in_contact or result.contact_intervals[-1][1] >= calm_since)):
-                result.settled = self._touchdown(t - t_brake, y, takeoff_state)
+    def _integrate(self, run: _Progress, piece: BrakeLaw | None, segment_end: float, events: list,
+                   watching_apex: bool, evaluations: _Evaluations) -> _Segment | None:
+        """``solve_ivp`` from ``run.t`` to ``segment_end`` or the first of ``events``; ``None``
+        when it fails, with ``run.result.error`` set."""
+        settings = self.integrator
+        t = run.t
+        sol = solve_ivp(self._fun(piece, evaluations, t), (t, segment_end), run.y, method=settings.method,
+                        rtol=settings.rtol, atol=_ATOL * settings.atol_scale, events=events,
+                        max_step=settings.max_step_s)
+        if sol.status == -1 or not np.all(np.isfinite(sol.y)):
+            run.result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"
+            return None
+        stopped = sol.status == 1
+        hit = ("gap" if stopped and len(sol.t_events[0]) > 0 else
+               "apex" if stopped and watching_apex and len(sol.t_events[1]) + len(sol.t_events[2]) > 0
+               else None)
+        return _Segment(sol.t, sol.y, hit)
+
+    def _record(self, run: _Progress, segment: _Segment, follow: str, t_brake: float) -> bool:
+        """Append ``segment`` to the run and read the hop from where it stopped: a contact end
+        (a take-off candidate), a contact start (a micro-contact before take-off, a bounce after
+        it), an apex (the take-off confirmed), or rest. Whether the run is done."""
+        run.ts.append(segment.t[1:])
+        run.ys.append(segment.y[:, 1:])
+        run.t, run.y = float(segment.t[-1]), segment.y[:, -1].copy()
+        run.y[6:10] /= np.linalg.norm(run.y[6:10])
+        result, t, y = run.result, run.t, run.y
+        hit_gap = segment.hit == "gap"
+        hit_apex = segment.hit == "apex"
+        if follow == "rest" and result.takeoff is not None:
+            run.calm_since = self._update_calm(segment, run.calm_since)
+        if hit_gap and run.in_contact:
+            run.in_contact = False
+            result.contact_intervals.append((run.contact_since, t))
+            if result.takeoff is None:
+                run.candidate = self._takeoff(t - t_brake, y, run.micro_contacts)
+                run.takeoff_state = y.copy()
+        elif hit_gap:
+            run.in_contact = True
+            run.contact_since = t
+            if result.takeoff is None:
+                run.micro_contacts += 1
+                run.candidate = None
+            else:
+                result.bounces += 1
+                if result.touchdown is None:
+                    result.touchdown = self._touchdown(t - t_brake, y, run.takeoff_state)
+                    if follow == "touchdown":
+                        result.ok = True
+                        return True
+        elif hit_apex:
+            result.takeoff = run.candidate
+            if follow == "takeoff":
                 result.ok = True
-                break
-        else:
-            result.error = (f"hop not finished within hop.max_time_s = {hop.max_time_s:g} s "
-                            f"(follow = {follow})")
-        if in_contact and contact_since is not None:
-            result.contact_intervals.append((contact_since, t))
-        result.final_state = y
-        result.final_time_s = t
-        result.rhs_evaluations = self.rhs_evaluations
-        result.t = np.concatenate(ts)
-        result.y = np.concatenate(ys, axis=1)
-        return result
+                return True
+        if (follow == "rest" and run.calm_since is not None and t - run.calm_since >= self.hop.settle_time_s
+                and (run.in_contact or result.contact_intervals[-1][1] >= run.calm_since)):
+            result.settled = self._touchdown(t - t_brake, y, run.takeoff_state)
+            result.ok = True
+            return True
+        return False
+
+    def _takeoff(self, time_s: float, y: NDArray[np.float64], micro_contacts: int) -> Takeoff:
+        """The take-off, were the contact that just ended at ``y`` the last one."""
+        up = up_direction(self.gravity, y[0:3])
+        v = y[3:6]
+        return Takeoff(time_s=time_s, v_h_m_s=float(np.linalg.norm(v)), theta_h_rad=takeoff_angle(v, up),
+                       position_m=tuple(y[0:3]), velocity_m_s=tuple(v), body_rates_rad_s=tuple(y[10:13]),
+                       micro_contacts=micro_contacts)
 
     def _fly(self, flight: FreeFlight, t_stop: float, watching_apex: bool) -> _Segment | None:
         """The closed-form flight up to ``t_stop`` or its first event, where the integrator
@@ -420,8 +472,7 @@ class HopSimulation:
         return that state. Raises ``SimulationError`` if that takes longer than ``max_time_s``."""
         settings, hop = self.integrator, self.hop
         atol = _ATOL * settings.atol_scale
-        fun = self._fun(None)
-        self.rhs_evaluations = 0
+        fun = self._fun(None, _Evaluations())
         t, y = 0.0, np.asarray(y0, dtype=float).copy()
         calm_since: float | None = None
         while t < max_time_s:

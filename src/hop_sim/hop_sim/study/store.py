@@ -1,9 +1,10 @@
-"""Study results on disk: one SQLite row per run, committed as it arrives; CSV export.
+"""Study results on disk: the output folder, one SQLite row per run, committed as it arrives;
+CSV export.
 
 ``<out>/results.sqlite`` (stdlib ``sqlite3``, WAL journal, so a reader never blocks the writer
 and a killed writer leaves every committed row intact):
 
-- table ``runs``: one row per finished run, keyed by the run id (``study.run_id``). Inputs:
+- table ``runs``: one row per finished run, keyed by the run id (``spec.run_id``). Inputs:
   ``study``, ``part``, ``idx`` (order within the part), ``terrain`` (preset), ``terrain_seed``,
   ``x_m``, ``y_m``, ``yaw_rad`` (start position), ``overrides`` (JSON: the keys the study set) and
   ``config`` (JSON: the full configuration). Outputs: ``ok`` (1 when the rover took off),
@@ -12,7 +13,7 @@ and a killed writer leaves every committed row intact):
   ``rhs_evaluations``, ``wall_time_s`` (the whole run), ``settle_wall_time_s`` (its settling),
   ``worker`` (host:pid) and ``finished_utc``.
 - table ``control_runs``: one row per run of an ``analysis: control`` part (one target,
-  heading and method from one start; ``study``'s docstring). Inputs: those of ``runs``, and
+  heading and method from one start; ``spec``'s docstring). Inputs: those of ``runs``, and
   ``method``, ``target_m``, ``heading_rad`` (requested). Outputs (``CONTROL_OUTPUT_COLUMNS``):
   ``ok`` (the real hop touched down, and came to rest when followed to rest), ``error``;
   the direction chosen: ``planned_heading_rad``, ``wheel_pair``, ``omega_sign``; the site's
@@ -41,10 +42,13 @@ import csv
 import datetime
 import json
 import math
+import os
 import pathlib
 import sqlite3
 from collections.abc import Iterable
 from typing import Any
+
+from hop_sim.study.spec import StudyError
 
 INPUT_COLUMNS = ("id", "study", "part", "idx", "terrain", "terrain_seed", "x_m", "y_m", "yaw_rad",
                  "overrides", "config")
@@ -87,6 +91,19 @@ CREATE TABLE IF NOT EXISTS studies (name TEXT NOT NULL, text TEXT NOT NULL, star
        f"{', '.join(_column(c) for c in CONTROL_INPUT_COLUMNS + CONTROL_OUTPUT_COLUMNS)});\n")
 
 
+def prepare_output(out: str | pathlib.Path) -> pathlib.Path:
+    """Create the output folder and prove it writable (a probe file), or ``StudyError``."""
+    out = pathlib.Path(out)
+    probe = out / f".write-probe-{os.getpid()}"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise StudyError(f"--out {out}: output folder not writable ({exc.strerror or exc})") from None
+    return out
+
+
 def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="milliseconds")
 
@@ -119,7 +136,7 @@ class ResultStore:
         return {row[0] for table in ("runs", "control_runs") for row in self._db.execute(f"SELECT id FROM {table}")}
 
     def add(self, study: str, run, outputs: dict[str, Any]) -> None:
-        """Insert the row of ``run`` (a ``study.Run`` of study ``study``) with its ``outputs`` and
+        """Insert the row of ``run`` (a ``spec.Run`` of study ``study``) with its ``outputs`` and
         commit it."""
         values = {
             "id": run.id, "study": study, "part": run.part, "idx": run.index, "terrain": run.terrain,
@@ -187,3 +204,9 @@ def export_csv(rows: list[dict[str, Any]], path: str | pathlib.Path, keys: Itera
                             + [extra[c] if c in extra else (int(r[c]) if c == "ok" else r[c]) for c in outputs]
                             + [json.dumps(r["overrides"], sort_keys=True)])
     return path
+
+
+def load_rows(out: str | pathlib.Path, ids: Iterable[str]) -> list[dict[str, Any]]:
+    """The rows of ``ids`` in ``out/results.sqlite`` (``ResultStore.rows``)."""
+    with ResultStore(pathlib.Path(out) / "results.sqlite") as store:
+        return store.rows(ids)

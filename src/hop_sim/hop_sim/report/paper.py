@@ -1,20 +1,6 @@
-"""Study analysis: the paper's statistics (§2.2, eqs. 22-29), its figures (Figs. 4-8, §3.1) and
-the report that sets our numbers beside the paper's.
-
-Statistics
-----------
-- Per group (terrain): mean, standard deviation (sample, ddof = 1, as eq. 25's ``(W_i - 1) e_i^2``
-  implies) and the *range without outliers*: max - min of the values inside Tukey's fences
-  ``[Q1 - 1.5 IQR, Q3 + 1.5 IQR]`` (quartiles by linear interpolation, numpy's default), which
-  is also the span of the box plots' whiskers (matplotlib's ``whis=1.5``).
-- One-way ANOVA across groups: F and p from ``scipy.stats.f_oneway``; the sums of squares
-  ``SS_b = sum_i W_i (o_i - o)^2`` (eq. 22) and ``SS_w = sum_i sum_j (o_ij - o_i)^2`` (eq. 23) from
-  the data, and the effect size ``eta^2 = SS_b / (SS_b + SS_w)`` (eq. 29).
-- ANOVA from summary statistics (``anova_from_summary``): the paper's own arithmetic, eqs.
-  22-28, from group means, standard deviations and sizes alone (``SS_w = sum_i (W_i - 1) e_i^2``,
-  eq. 25). From its Table 2 it gives F = 31.1 and eta^2 = 0.208, as the paper states.
-- ``proportional_fit``: the least-squares ``y = k x`` through the origin (eq. 30's v_h = k beta)
-  and ``R^2 = 1 - SS_res / SS_tot`` with ``SS_tot`` about the mean of y.
+"""The paper's analyses of a study's parts: the friction sweep (Figs. 4-6, §3.1.4), the take-offs
+from random positions (Table 2, the ANOVA of eqs. 22-29, Figs. 7-8, §2.2) and the one-key
+sweeps of §3.1 (brake duration, beta with eq. 30's fit, Young's modulus, friction).
 
 Which of the paper's conclusions hold is decided by rules stated in the report (``RULES``) from
 the data; nothing in the report is written in advance but the paper's own numbers.
@@ -22,20 +8,18 @@ the data; nothing in the report is written in advance but the paper's own number
 
 from __future__ import annotations
 
-import datetime
-import json
 import math
 import pathlib
-from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
-from hop_sim.model import terrain as terrain_mod
+from hop_sim.report.figures import figure, rel, save
+from hop_sim.report.part import PartReport, rock_size_cm, terrain_label
+from hop_sim.report.stats import (TUKEY_K, Anova, GroupStats, anova_from_summary, arccot_deg, group_stats,
+                                  one_way_anova, proportional_fit, spearman, strictly_monotonic)
 
-TUKEY_K = 1.5
 #: A take-off angle "follows arccot(mu)" within this (deg).
 ANGLE_TOL_DEG = 2.0
 #: Eq. 30's proportionality "holds" at or above this R^2.
@@ -68,126 +52,6 @@ PAPER_N = 100
 PAPER_ANOVA = {"ss_b": 0.0115, "ss_w": 0.0437, "ms_b": 2.29e-3, "ms_w": 7.36e-5, "f": 31.10,
                "df_b": 5, "df_w": 594, "p": 3.51e-28, "eta2": 0.208}
 PAPER_MU_MC = 0.75
-
-
-# --- statistics ---------------------------------------------------------------------------
-
-def tukey_fences(values: Sequence[float], k: float = TUKEY_K) -> tuple[float, float]:
-    q1, q3 = np.percentile(np.asarray(values, dtype=float), [25.0, 75.0])
-    return float(q1 - k * (q3 - q1)), float(q3 + k * (q3 - q1))
-
-
-@dataclass(frozen=True)
-class GroupStats:
-    label: str
-    n: int
-    mean: float
-    std: float
-    range_without_outliers: float
-    low_fence: float
-    high_fence: float
-    outliers: int
-
-
-def group_stats(label: str, values: Sequence[float]) -> GroupStats:
-    v = np.asarray(values, dtype=float)
-    lo, hi = tukey_fences(v)
-    inside = v[(v >= lo) & (v <= hi)]
-    return GroupStats(label=label, n=len(v), mean=float(v.mean()), std=float(v.std(ddof=1)) if len(v) > 1 else math.nan,
-                      range_without_outliers=float(inside.max() - inside.min()), low_fence=lo, high_fence=hi,
-                      outliers=int(len(v) - len(inside)))
-
-
-@dataclass(frozen=True)
-class Anova:
-    """One-way ANOVA: Q groups, b values in all (eq. 24), the sums and mean squares of eqs.
-    22-27, F (eq. 28), p = P(F(Q - 1, b - Q) > F) and eta^2 (eq. 29)."""
-
-    groups: int
-    n_total: int
-    grand_mean: float
-    ss_b: float
-    ss_w: float
-    df_b: int
-    df_w: int
-    ms_b: float
-    ms_w: float
-    f: float
-    p: float
-    eta2: float
-
-
-def _anova(means: np.ndarray, counts: np.ndarray, ss_w: float, f_p: tuple[float, float] | None = None) -> Anova:
-    b, q = int(counts.sum()), len(means)
-    grand = float((counts * means).sum() / b)
-    ss_b = float((counts * (means - grand) ** 2).sum())
-    df_b, df_w = q - 1, b - q
-    ms_b, ms_w = ss_b / df_b, ss_w / df_w
-    if f_p is None:
-        f = ms_b / ms_w if ms_w > 0 else math.nan
-        f_p = (f, float(stats.f.sf(f, df_b, df_w)) if math.isfinite(f) else math.nan)
-    total = ss_b + ss_w
-    return Anova(groups=q, n_total=b, grand_mean=grand, ss_b=ss_b, ss_w=ss_w, df_b=df_b, df_w=df_w, ms_b=ms_b,
-                 ms_w=ms_w, f=float(f_p[0]), p=float(f_p[1]), eta2=ss_b / total if total > 0 else math.nan)
-
-
-def anova_from_summary(means: Sequence[float], stds: Sequence[float], counts: Sequence[int]) -> Anova:
-    """Eqs. 22-28 from group means, sample standard deviations and sizes (the paper's route from
-    its Table 2): ``SS_w = sum (W_i - 1) e_i^2`` (eq. 25)."""
-    m, s, w = (np.asarray(a, dtype=float) for a in (means, stds, counts))
-    return _anova(m, w, float(((w - 1.0) * s**2).sum()))
-
-
-def one_way_anova(groups: Sequence[Sequence[float]]) -> Anova:
-    """ANOVA of raw groups: F and p by ``scipy.stats.f_oneway``, sums of squares from the data."""
-    arrays = [np.asarray(g, dtype=float) for g in groups]
-    means = np.array([a.mean() for a in arrays])
-    ss_w = float(sum(((a - a.mean()) ** 2).sum() for a in arrays))
-    if ss_w > 0:
-        result = stats.f_oneway(*arrays)
-        f_p = (float(result.statistic), float(result.pvalue))
-    else:
-        f_p = (math.nan, math.nan)  # no spread within any group: F is undefined
-    return _anova(means, np.array([len(a) for a in arrays], dtype=float), ss_w, f_p)
-
-
-def proportional_fit(x: Sequence[float], y: Sequence[float]) -> tuple[float, float]:
-    """``k`` of the least-squares ``y = k x`` and its ``R^2`` (about the mean of y)."""
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    k = float((x * y).sum() / (x * x).sum())
-    ss_tot = float(((y - y.mean()) ** 2).sum())
-    return k, (1.0 - float(((y - k * x) ** 2).sum()) / ss_tot) if ss_tot > 0 else math.nan
-
-
-def strictly_monotonic(values: Sequence[float]) -> bool:
-    d = np.diff(np.asarray(values, dtype=float))
-    return len(d) > 0 and (bool(np.all(d > 0)) or bool(np.all(d < 0)))
-
-
-def spearman(x: Sequence[float], y: Sequence[float]) -> float:
-    """Spearman's rank correlation, nan where it is undefined (a constant series)."""
-    if len(x) < 3 or np.ptp(np.asarray(y, dtype=float)) == 0 or np.ptp(np.asarray(x, dtype=float)) == 0:
-        return math.nan
-    return float(stats.spearmanr(x, y).statistic)
-
-
-# --- rows -> series -----------------------------------------------------------------------
-
-def arccot_deg(mu: float | np.ndarray) -> float | np.ndarray:
-    return np.degrees(np.arctan2(1.0, mu))
-
-
-def rock_size_cm(cfg: dict[str, Any]) -> float | None:
-    """Middle of the rock-size bin (cm) of a run's terrain; None for flat ground."""
-    bin_m = terrain_mod.PRESETS.get(cfg["terrain.preset"])
-    if bin_m is None:
-        return None
-    return 50.0 * ((cfg["terrain.d_min_m"] or bin_m[0]) + (cfg["terrain.d_max_m"] or bin_m[1]))
-
-
-def terrain_label(preset: str) -> str:
-    bin_m = terrain_mod.PRESETS.get(preset)
-    return "flat" if bin_m is None else f"{100 * bin_m[0]:g}-{100 * bin_m[1]:g} cm"
 
 
 @dataclass
@@ -227,25 +91,6 @@ def _series(rows: list[dict], key: str) -> list[Series]:
     return sorted(out, key=lambda s: (s.size_cm or 0.0, s.label))
 
 
-# --- figures ------------------------------------------------------------------------------
-
-def _figure(nrows: int = 1, ncols: int = 1, size=(6.4, 4.4)):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, layout="constrained")
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    return fig, axes
-
-
-def _save(fig, folder: pathlib.Path, stem: str) -> list[str]:
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for suffix in ("png", "svg"):
-        path = folder / f"{stem}.{suffix}"
-        fig.savefig(path, dpi=150)
-        paths.append(str(path))
-    return paths
-
 
 def _fmt(value: float | None, digits: int = 4) -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
@@ -262,16 +107,6 @@ def _trend(rho: float) -> str:
 def _verdict(ok: bool | None) -> str:
     return {True: "**holds**", False: "**does not hold**", None: "**not testable here**"}[ok]
 
-
-# --- part analyses ------------------------------------------------------------------------
-
-@dataclass
-class PartReport:
-    """A part's analysis: numbers (JSON), figure files (PNG + SVG) and Markdown lines."""
-
-    numbers: dict[str, Any]
-    figures: list[str]
-    lines: list[str]
 
 
 def _angle_claim(series: list[Series]) -> tuple[dict, list[str]]:
@@ -293,54 +128,18 @@ def _angle_claim(series: list[Series]) -> tuple[dict, list[str]]:
     return {"per_series": numbers, "holds": bool(holds_all)}, lines
 
 
-def _friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
-    key = "contact.friction_mu"
-    series = _series(rows, key)
-    figures: list[str] = []
-    lines: list[str] = []
-    numbers: dict[str, Any] = {}
+def friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+    """``analysis: friction``: theta_h and v_h against mu on each terrain (paper Figs. 4-6)."""
+    series = _series(rows, "contact.friction_mu")
     if not series:
         return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
-
     mu_all = np.unique(np.concatenate([s.x for s in series]))
-
-    def against_mu(value: str, style: str, ylabel: str, title: str, name: str, reference=None) -> list[str]:
-        fig, ax = _figure()
-        if reference is not None:
-            reference(ax[0, 0])
-        for s in series:
-            ax[0, 0].plot(s.x, getattr(s, value), style, ms=4, label=s.label)
-        ax[0, 0].set(xlabel="friction coefficient mu", ylabel=ylabel, title=title)
-        ax[0, 0].legend(fontsize=7)
-        return _save(fig, folder, f"{part.name}_{name}")
-
-    def angle_law(axis) -> None:
-        grid = np.linspace(mu_all.min(), mu_all.max(), 200)
-        axis.plot(grid, arccot_deg(grid), "b-", lw=2, label="arccot(mu)")
-
-    figures += against_mu("theta_deg", "o--", "take-off angle theta_h (deg)",
-                          "Take-off angle against friction (cf. paper Fig. 4)", "theta_vs_mu", angle_law)
-    figures += against_mu("v_h", "o-", "take-off speed v_h (m/s)",
-                          "Take-off speed against friction (cf. paper Fig. 5)", "vh_vs_mu")
-
     rocks = [s for s in series if s.size_cm is not None]
-    sizes = sorted({s.size_cm for s in rocks})
-    if len(sizes) >= 2:
-        picks = mu_all[np.unique(np.linspace(0, len(mu_all) - 1, min(7, len(mu_all))).round().astype(int))]
-        fig, ax = _figure()
-        for mu in picks:
-            pts = sorted((s.size_cm, float(s.v_h[np.flatnonzero(np.isclose(s.x, mu))[0]]))
-                         for s in rocks if np.isclose(s.x, mu).any())
-            ax[0, 0].plot(*zip(*pts), "o-", ms=4, label=f"mu = {mu:g}")
-        ax[0, 0].set(xlabel="rock size, bin middle (cm)", ylabel="take-off speed v_h (m/s)",
-                     title="Take-off speed against rock size (cf. paper Fig. 6)")
-        ax[0, 0].legend(fontsize=7)
-        figures += _save(fig, folder, f"{part.name}_vh_vs_rock_size")
-
-    lines += [f"![theta_h against mu]({_rel(figures[0])})", "",
-              f"![v_h against mu]({_rel(figures[2])})", ""]
+    figures = _friction_figures(part, series, rocks, mu_all, folder)
+    lines = [f"![theta_h against mu]({rel(figures[0])})", "",
+             f"![v_h against mu]({rel(figures[2])})", ""]
     if len(figures) > 4:
-        lines += [f"![v_h against rock size]({_rel(figures[4])})", ""]
+        lines += [f"![v_h against rock size]({rel(figures[4])})", ""]
     lines += ["| terrain | mu | theta_h (deg) | arccot mu (deg) | v_h (m/s) | take-off (s) | micro-contacts |",
               "|---|---|---|---|---|---|---|"]
     for s in series:
@@ -348,13 +147,59 @@ def _friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
             lines.append(f"| {s.label} | {s.x[i]:g} | {s.theta_deg[i]:.2f} | {arccot_deg(s.x[i]):.2f} | "
                          f"{s.v_h[i]:.5f} | {s.time_s[i]:.4f} | {s.micro[i]} |")
     lines.append("")
+    numbers, claim_lines = _friction_claims(series, rocks, mu_all)
+    lines += claim_lines
+    numbers["runs_ok"] = len(rows)
+    return PartReport(numbers, figures, lines)
 
+
+def _friction_figures(part, series: list[Series], rocks: list[Series], mu_all: np.ndarray,
+                      folder: pathlib.Path) -> list[str]:
+    """theta_h and v_h against mu (Figs. 4, 5) and, with two rock sizes or more, v_h against
+    rock size at up to 7 values of mu (Fig. 6)."""
+
+    def against_mu(value: str, style: str, ylabel: str, title: str, name: str, reference=None) -> list[str]:
+        fig, ax = figure()
+        if reference is not None:
+            reference(ax[0, 0])
+        for s in series:
+            ax[0, 0].plot(s.x, getattr(s, value), style, ms=4, label=s.label)
+        ax[0, 0].set(xlabel="friction coefficient mu", ylabel=ylabel, title=title)
+        ax[0, 0].legend(fontsize=7)
+        return save(fig, folder, f"{part.name}_{name}")
+
+    def angle_law(axis) -> None:
+        grid = np.linspace(mu_all.min(), mu_all.max(), 200)
+        axis.plot(grid, arccot_deg(grid), "b-", lw=2, label="arccot(mu)")
+
+    figures = against_mu("theta_deg", "o--", "take-off angle theta_h (deg)",
+                         "Take-off angle against friction (cf. paper Fig. 4)", "theta_vs_mu", angle_law)
+    figures += against_mu("v_h", "o-", "take-off speed v_h (m/s)",
+                          "Take-off speed against friction (cf. paper Fig. 5)", "vh_vs_mu")
+    if len({s.size_cm for s in rocks}) >= 2:
+        picks = mu_all[np.unique(np.linspace(0, len(mu_all) - 1, min(7, len(mu_all))).round().astype(int))]
+        fig, ax = figure()
+        for mu in picks:
+            pts = sorted((s.size_cm, float(s.v_h[np.flatnonzero(np.isclose(s.x, mu))[0]]))
+                         for s in rocks if np.isclose(s.x, mu).any())
+            ax[0, 0].plot(*zip(*pts), "o-", ms=4, label=f"mu = {mu:g}")
+        ax[0, 0].set(xlabel="rock size, bin middle (cm)", ylabel="take-off speed v_h (m/s)",
+                     title="Take-off speed against rock size (cf. paper Fig. 6)")
+        ax[0, 0].legend(fontsize=7)
+        figures += save(fig, folder, f"{part.name}_vh_vs_rock_size")
+    return figures
+
+
+def _friction_claims(series: list[Series], rocks: list[Series],
+                     mu_all: np.ndarray) -> tuple[dict[str, Any], list[str]]:
+    """The paper's statements on friction (§2.2, §3.1.4, Figs. 4-6), judged: their numbers and
+    lines."""
     angle, angle_lines = _angle_claim(series)
-    numbers["angle_law"] = angle
-    lines.append(f"- Angle law (paper Fig. 4: all 13 values on all six terrains agree with arccot(mu)): "
-                 f"{_verdict(angle['holds'])} on our terrains.")
+    numbers: dict[str, Any] = {"angle_law": angle}
+    lines = [f"- Angle law (paper Fig. 4: all 13 values on all six terrains agree with arccot(mu)): "
+             f"{_verdict(angle['holds'])} on our terrains."]
     lines += angle_lines
-
+    sizes = sorted({s.size_cm for s in rocks})
     if len(sizes) >= 2:
         common = [mu for mu in mu_all if all(np.isclose(s.x, mu).any() for s in rocks)]
         across_terrains = [np.ptp([s.v_h[np.isclose(s.x, mu)][0] for s in rocks]) for mu in common]
@@ -386,11 +231,12 @@ def _friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     lines.append("- v_h against mu (paper §3.1.4: a small change whose trend depends on the terrain): "
                  + ", ".join(f"{lbl}: {_trend(t['rho_vh_mu'])} "
                              f"({100 * t['vh_relative_range']:.1f}% range)" for lbl, t in trends.items()) + ".")
-    numbers["runs_ok"] = len(rows)
-    return PartReport(numbers, figures, lines)
+    return numbers, lines
 
 
-def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+def positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+    """``analysis: positions``: v_h and theta_h over random positions per terrain, our Table 2
+    and ANOVA (eqs. 22-29) beside the paper's (Figs. 7-8, §2.2)."""
     by_terrain: dict[str, list[dict]] = {}
     for r in rows:
         by_terrain.setdefault(r["terrain"], []).append(r)
@@ -403,51 +249,15 @@ def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     th = [np.degrees([r["theta_h_rad"] for r in by_terrain[p]]) for p in order]
     table = [group_stats(lbl, vals) for lbl, vals in zip(labels, v)]
     angles = [group_stats(lbl, vals) for lbl, vals in zip(labels, th)]
-    figures: list[str] = []
-
-    fig, ax = _figure()
-    ax[0, 0].boxplot(v, whis=TUKEY_K, tick_labels=labels)
-    ax[0, 0].set(xlabel="terrain", ylabel="take-off speed v_h (m/s)",
-                 title=f"Take-off speed over random positions, mu = {mu:g} (cf. paper Fig. 7)")
-    figures += _save(fig, folder, f"{part.name}_vh_box")
-    fig, ax = _figure()
-    ax[0, 0].boxplot(th, whis=TUKEY_K, tick_labels=labels)
-    ax[0, 0].axhline(arccot_deg(mu), color="b", lw=1.5, label=f"arccot({mu:g}) = {arccot_deg(mu):.2f} deg")
-    ax[0, 0].set(xlabel="terrain", ylabel="take-off angle theta_h (deg)",
-                 title="Take-off angle over random positions (cf. paper Fig. 8)")
-    ax[0, 0].legend(fontsize=8)
-    figures += _save(fig, folder, f"{part.name}_theta_box")
+    figures = _positions_figures(part, v, th, labels, mu, folder)
 
     ours = one_way_anova(v) if len(v) >= 2 else None
     ours_summary = anova_from_summary([t.mean for t in table], [t.std for t in table], [t.n for t in table]) \
         if ours is not None and all(t.n > 1 for t in table) else None
-    paper_keys = [p for p in order if p in PAPER_TABLE2]
     paper = anova_from_summary([PAPER_TABLE2[p][0] for p in PAPER_TABLE2], [PAPER_TABLE2[p][1] for p in PAPER_TABLE2],
                                [PAPER_N] * len(PAPER_TABLE2))
-
-    lines = [f"![v_h box plots]({_rel(figures[0])})", "", f"![theta_h box plots]({_rel(figures[2])})", "",
-             f"Table 2, ours beside the paper's (v_h in m/s; range without outliers: Tukey's {TUKEY_K:g} IQR fences):", "",
-             "| terrain | n | mean | std | range | outliers | paper mean | paper std | paper range |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for p, t in zip(order, table):
-        ref = PAPER_TABLE2.get(p)
-        ref_cells = " | ".join(f"{x:.4f}" for x in ref) if ref else "- | - | -"
-        lines.append(f"| {t.label} | {t.n} | {t.mean:.4f} | {_fmt(t.std)} | {t.range_without_outliers:.4f} | "
-                     f"{t.outliers} | {ref_cells} |")
-    lines += ["", "One-way ANOVA of v_h across the terrains:", "",
-              "| | Q | b | SS_b | SS_w | F | df | p | eta^2 |", "|---|---|---|---|---|---|---|---|---|"]
-
-    def anova_row(name: str, a: Anova | None) -> str:
-        if a is None:
-            return f"| {name} | n/a |||||||"
-        return (f"| {name} | {a.groups} | {a.n_total} | {a.ss_b:.4g} | {a.ss_w:.4g} | {_fmt(a.f, 2)} | "
-                f"({a.df_b}, {a.df_w}) | {a.p:.3g} | {_fmt(a.eta2, 3)} |")
-
-    lines += [anova_row("ours (scipy.stats.f_oneway)", ours),
-              anova_row("ours from our Table 2 (eqs. 22-28)", ours_summary),
-              anova_row("paper's Table 2 through eqs. 22-28", paper),
-              f"| paper as printed | 6 | 600 | {PAPER_ANOVA['ss_b']} | {PAPER_ANOVA['ss_w']} | {PAPER_ANOVA['f']:.2f} | "
-              f"(5, 594) | {PAPER_ANOVA['p']:.3g} | {PAPER_ANOVA['eta2']} |", ""]
+    lines = [f"![v_h box plots]({rel(figures[0])})", "", f"![theta_h box plots]({rel(figures[2])})", ""]
+    lines += _table2_lines(order, table) + _anova_lines(ours, ours_summary, paper)
 
     target = arccot_deg(mu)
     lines += [f"Take-off angle against arccot({mu:g}) = {target:.2f} deg:", "",
@@ -464,6 +274,72 @@ def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         "anova": None if ours is None else asdict(ours),
         "anova_from_summary": None if ours_summary is None else asdict(ours_summary),
         "paper_anova_recomputed": asdict(paper), "paper_anova_printed": PAPER_ANOVA}
+    sizes = [rock_size_cm(by_terrain[p][0]["config"]) for p in order]
+    claims, claim_lines = _positions_claims(mu, order, sizes, table, angles, within, ours)
+    lines += claim_lines
+    numbers["claims"] = claims
+    numbers["runs_ok"] = len(rows)
+    return PartReport(numbers, figures, lines)
+
+
+def _positions_figures(part, v: list[np.ndarray], th: list[np.ndarray], labels: list[str], mu: float,
+                       folder: pathlib.Path) -> list[str]:
+    """Box plots of v_h (Fig. 7) and theta_h (Fig. 8) per terrain, whiskers at Tukey's fences."""
+    fig, ax = figure()
+    ax[0, 0].boxplot(v, whis=TUKEY_K, tick_labels=labels)
+    ax[0, 0].set(xlabel="terrain", ylabel="take-off speed v_h (m/s)",
+                 title=f"Take-off speed over random positions, mu = {mu:g} (cf. paper Fig. 7)")
+    figures = save(fig, folder, f"{part.name}_vh_box")
+    fig, ax = figure()
+    ax[0, 0].boxplot(th, whis=TUKEY_K, tick_labels=labels)
+    ax[0, 0].axhline(arccot_deg(mu), color="b", lw=1.5, label=f"arccot({mu:g}) = {arccot_deg(mu):.2f} deg")
+    ax[0, 0].set(xlabel="terrain", ylabel="take-off angle theta_h (deg)",
+                 title="Take-off angle over random positions (cf. paper Fig. 8)")
+    ax[0, 0].legend(fontsize=8)
+    figures += save(fig, folder, f"{part.name}_theta_box")
+    return figures
+
+
+def _table2_lines(order: list[str], table: list[GroupStats]) -> list[str]:
+    """Our Table 2 (v_h per terrain) beside the paper's."""
+    lines = [f"Table 2, ours beside the paper's (v_h in m/s; range without outliers: Tukey's {TUKEY_K:g} IQR fences):",
+             "", "| terrain | n | mean | std | range | outliers | paper mean | paper std | paper range |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for p, t in zip(order, table):
+        ref = PAPER_TABLE2.get(p)
+        ref_cells = " | ".join(f"{x:.4f}" for x in ref) if ref else "- | - | -"
+        lines.append(f"| {t.label} | {t.n} | {t.mean:.4f} | {_fmt(t.std)} | {t.range_without_outliers:.4f} | "
+                     f"{t.outliers} | {ref_cells} |")
+    return lines
+
+
+def _anova_row(name: str, a: Anova | None) -> str:
+    if a is None:
+        return f"| {name} | n/a |||||||"
+    return (f"| {name} | {a.groups} | {a.n_total} | {a.ss_b:.4g} | {a.ss_w:.4g} | {_fmt(a.f, 2)} | "
+            f"({a.df_b}, {a.df_w}) | {a.p:.3g} | {_fmt(a.eta2, 3)} |")
+
+
+def _anova_lines(ours: Anova | None, ours_summary: Anova | None, paper: Anova) -> list[str]:
+    """The ANOVA of v_h across terrains: ours from the data and from our Table 2, the paper's
+    Table 2 through eqs. 22-28, and the paper's as printed."""
+    return ["", "One-way ANOVA of v_h across the terrains:", "",
+            "| | Q | b | SS_b | SS_w | F | df | p | eta^2 |", "|---|---|---|---|---|---|---|---|---|",
+            _anova_row("ours (scipy.stats.f_oneway)", ours),
+            _anova_row("ours from our Table 2 (eqs. 22-28)", ours_summary),
+            _anova_row("paper's Table 2 through eqs. 22-28", paper),
+            f"| paper as printed | 6 | 600 | {PAPER_ANOVA['ss_b']} | {PAPER_ANOVA['ss_w']} | {PAPER_ANOVA['f']:.2f} | "
+            f"(5, 594) | {PAPER_ANOVA['p']:.3g} | {PAPER_ANOVA['eta2']} |", ""]
+
+
+def _positions_claims(mu: float, order: list[str], sizes: list[float | None], table: list[GroupStats],
+                      angles: list[GroupStats], within: list[float],
+                      ours: Anova | None) -> tuple[dict[str, bool | None], list[str]]:
+    """The paper's statements on random positions (§2.2, Fig. 8), judged; ``sizes``: the rock
+    size of each terrain of ``order`` (None: flat)."""
+    target = arccot_deg(mu)
+    paper_keys = [p for p in order if p in PAPER_TABLE2]
+    lines = []
     claims: dict[str, bool | None] = {}
     mean_ok = [abs(a.mean - target) <= ANGLE_TOL_DEG for a in angles]
     claims["angle_law"] = all(mean_ok)
@@ -485,8 +361,7 @@ def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         lines.append(f"- The spread of the terrain means is smaller than every terrain's range without outliers "
                      f"(paper: 0.0124 < 0.0285 m/s): {_verdict(spread < narrowest)}: {spread:.4f} against "
                      f"{narrowest:.4f} m/s.")
-    rocks = [(rock_size_cm(by_terrain[p][0]["config"]), t.mean) for p, t in zip(order, table)
-             if rock_size_cm(by_terrain[p][0]["config"]) is not None]
+    rocks = [(size, t.mean) for size, t in zip(sizes, table) if size is not None]
     if len(rocks) >= 3:
         mono = strictly_monotonic([m for _, m in sorted(rocks)])
         claims["no_monotonic_size_relation"] = not mono
@@ -504,9 +379,7 @@ def _positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         lines.append("- The level of our means: `config/studies/start_pose.yaml` varies how the "
                      "rover is put down, `config/studies/table2_sensitivity.yaml` the rocks' embedding and the "
                      "friction regularisation, on these positions; `docs/studies.md` gives what they change.")
-    numbers["claims"] = claims
-    numbers["runs_ok"] = len(rows)
-    return PartReport(numbers, figures, lines)
+    return claims, lines
 
 
 _SWEEP_TITLES = {
@@ -517,14 +390,16 @@ _SWEEP_TITLES = {
 }
 
 
-def _sweep(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+def sweep(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
+    """``analysis: sweep``: the take-off against the one key of the part's grid (paper §3.1),
+    with eq. 30's fit v_h = k x where asked."""
     key = next(iter(part.grid))
     series = _series(rows, key)
     if not series:
         return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
     xlabel, where = _SWEEP_TITLES.get(key, (key, "sweep"))
     fits = {s.label: proportional_fit(s.x, s.v_h) for s in series}
-    fig, ax = _figure(2, 2, size=(10.0, 7.0))
+    fig, ax = figure(2, 2, size=(10.0, 7.0))
     panels = ((ax[0, 0], "v_h", "take-off speed v_h (m/s)"), (ax[0, 1], "theta_deg", "take-off angle theta_h (deg)"),
               (ax[1, 0], "time_s", "take-off time (s)"), (ax[1, 1], "micro", "micro-contacts"))
     xs = np.concatenate([s.x for s in series])
@@ -550,9 +425,9 @@ def _sweep(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     for a, _, _ in panels:
         a.legend(fontsize=7)
     fig.suptitle(f"Take-off against {xlabel} ({where})")
-    figures = _save(fig, folder, f"{part.name}_sweep")
+    figures = save(fig, folder, f"{part.name}_sweep")
 
-    lines = [f"![take-off against {key}]({_rel(figures[0])})", "",
+    lines = [f"![take-off against {key}]({rel(figures[0])})", "",
              f"| terrain | {key} | v_h (m/s) | theta_h (deg) | take-off (s) | micro-contacts |", "|---|---|---|---|---|---|"]
     for s in series:
         for i in range(len(s.x)):
@@ -614,88 +489,3 @@ def _sweep_claims(key: str, series: list[Series], per: dict[str, dict]) -> list[
             lines.append(f"- {s.label}: take-off time falls with mu: {_verdict(falls)} "
                          f"(rho {_fmt(p['rho_time'], 2)}); v_h changes by {100 * p['vh_relative_range']:.1f}%.")
     return lines
-
-
-def _rel(path: str) -> str:
-    """A figure's path as the report (in the output folder, beside ``figures/``) links it."""
-    return f"figures/{pathlib.Path(path).name}"
-
-
-# --- the whole study ----------------------------------------------------------------------
-
-_ANALYSES = {"friction": _friction, "positions": _positions, "sweep": _sweep}
-
-
-def analyze(study, rows: list[dict], out: pathlib.Path, outcome=None) -> dict[str, Any]:
-    """Figures into ``out/figures``, ``out/report.md`` and ``out/summary.json`` from the study's
-    rows; returns the summary (numbers, figure and report paths)."""
-    out = pathlib.Path(out)
-    folder = out / "figures"
-    reports = {}
-    for part in study.parts:
-        mine = [r for r in rows if r["part"] == part.name]
-        if part.analysis == "control":
-            from hop_sim.report.control import control as analyse
-        else:
-            analyse = _ANALYSES[part.analysis]
-        report = analyse(part, [r for r in mine if r["ok"]], folder)
-        report.numbers["runs"] = len(mine)
-        report.numbers["errors"] = {r["id"]: r["error"] for r in mine if not r["ok"]}
-        reports[part.name] = report
-    summary = {"study": study.name, "runs": len(rows), "runs_expected": len(study.runs),
-               "ok": sum(r["ok"] for r in rows), "parts": {n: r.numbers for n, r in reports.items()},
-               "figures": [f for r in reports.values() for f in r.figures]}
-    report_path = out / "report.md"
-    report_path.write_text(_markdown(study, rows, reports, outcome))
-    summary["report"] = str(report_path)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=json_default))
-    summary["summary"] = str(out / "summary.json")
-    return summary
-
-
-def json_default(value: Any) -> Any:
-    if isinstance(value, (np.integer, np.floating)):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON: {type(value).__name__}")
-
-
-def _markdown(study, rows: list[dict], reports: dict[str, PartReport], outcome) -> str:
-    from hop_sim import __version__
-
-    failed = [r for r in rows if not r["ok"]]
-    lines = [f"# Study `{study.name}`", "", study.description, "",
-             f"Generated by `hop study {study.path}` (hop_sim {__version__}) on "
-             f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC from `results.sqlite`: "
-             f"{len(rows)} of {len(study.runs)} runs present, {len(rows) - len(failed)} succeeded, {len(failed)} failed.",
-             ""]
-    if outcome is not None and outcome.finished:
-        lines += [f"This invocation ran {outcome.finished} runs in {outcome.wall_time_s:.1f} s "
-                  f"({outcome.takeoffs_per_s:.2f} runs/s); {outcome.skipped} were already finished.", ""]
-    if failed:
-        kinds: dict[str, int] = {}
-        for r in failed:
-            kinds[(r["error"] or "").split(":")[0]] = kinds.get((r["error"] or "").split(":")[0], 0) + 1
-        lines += ["Failed runs by error: " + ", ".join(f"{k} ({n})" for k, n in kinds.items()) +
-                  " (their rows hold the messages; `results.csv`).", ""]
-    if any(part.analysis != "control" for part in study.parts):
-        lines += ["Rules used below:", ""] + [f"- {rule}" for rule in RULES] + [""]
-    lines += ["Our terrains are drawn at random from the paper's recipe (§2.1), not the paper's own, and our "
-              "contact model is that of `docs/physics.md`: numbers are expected to differ; the conclusions are "
-              "what is compared.", ""]
-    if any(part.analysis == "control" for part in study.parts):
-        from hop_sim.report.control import summary
-
-        lines += summary(study, reports)
-    for part in study.parts:
-        lines += [f"## {part.name} ({part.analysis}: {', '.join(terrain_label(t) for t in part.terrains)})", ""]
-        lines += reports[part.name].lines + [""]
-    return "\n".join(lines)
-
-
-def load_rows(out: pathlib.Path, ids: Iterable[str]) -> list[dict]:
-    from hop_sim.study.store import ResultStore
-
-    with ResultStore(pathlib.Path(out) / "results.sqlite") as store:
-        return store.rows(ids)

@@ -1,0 +1,52 @@
+"""Where hop_sim's configuration files are: the checkout's ``config/`` or ``share/hop_sim/config``.
+
+``colcon build`` installs the repository's ``config/*.yaml`` and ``config/studies/*.yaml`` into
+``share/hop_sim/config`` (setup.py), where ROS 2 tools expect a package's data and where the
+ament index finds it. Run from a source checkout (the symlinked build of ``make setup``, or
+``PYTHONPATH=src/hop_sim``), the checkout's own ``config/`` is read instead: with
+``--symlink-install`` the installed entries are links to those same files, but a file added
+to ``config/`` shows only there until the next build.
+"""
+
+import pathlib
+
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
+PACKAGE = "hop_sim"
+
+# This file is src/hop_sim/hop_sim/share.py in a checkout; the checkout's root holds config/.
+_CHECKOUT_ROOT = pathlib.Path(__file__).resolve().parents[3]
+
+
+def _checkout_config_dir() -> pathlib.Path | None:
+    """The checkout's ``config/`` when this module runs from a source tree, else None.
+
+    An installed copy sits in ``.../site-packages/hop_sim/``, where no ``src/hop_sim/package.xml``
+    is three levels up, so a copy that happens to lie under some ``config/`` is not mistaken
+    for a checkout.
+    """
+    if (_CHECKOUT_ROOT / "src" / PACKAGE / "package.xml").is_file() and (_CHECKOUT_ROOT / "config").is_dir():
+        return _CHECKOUT_ROOT / "config"
+    return None
+
+
+def config_dir() -> pathlib.Path:
+    """The directory of ``takeoff.yaml``, ``simulator.yaml``, ``controller.yaml`` and ``studies/``.
+
+    The checkout's ``config/`` when running from a source tree; otherwise the installed
+    ``share/hop_sim/config`` found through the ament index; when hop_sim is neither (not on
+    ``AMENT_PREFIX_PATH``), the place a checkout would have it, so that a missing file is
+    reported with a path rather than failing here.
+    """
+    checkout = _checkout_config_dir()
+    if checkout is not None:
+        return checkout
+    try:
+        return pathlib.Path(get_package_share_directory(PACKAGE)) / "config"
+    except PackageNotFoundError:
+        return _CHECKOUT_ROOT / "config"
+
+
+def config_file(name: str) -> pathlib.Path:
+    """One file of `config_dir()`, e.g. ``config_file("simulator.yaml")``."""
+    return config_dir() / name

@@ -1,0 +1,334 @@
+"""Placing the rover on a terrain: at rest (``settled_state``) or level above it (``placed_state``).
+
+The configured starts of a hop (``start.placement``): ``settled`` puts the rover at rest where
+it is placed, on the bodies that hold it, by a quasi-static tip onto its supports (or, where
+that finds no rest, a dynamic settle with ``HopSimulation.settle``) and a static finish in
+which the springs of eq. 8 carry the weight with no tilting moment; ``placed`` lowers it,
+level, to a clearance above the first terrain body under it. Both are functions of a
+``HopSimulation`` (its rover, contact law, terrain and gravity) and a pose, and ask it for
+the gap, the contact state and the settle; neither changes it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import brentq, root
+from scipy.spatial import ConvexHull, QhullError
+from scipy.spatial.transform import Rotation
+
+from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
+from hop_sim.sim.ballistic import effective_acceleration
+from hop_sim.sim.dynamics import STATE_SIZE, at_rest
+from hop_sim.sim.hop import HopSimulation
+
+__all__ = ["placed_state", "settled_state"]
+
+# Lowering the rover by its gap stops this close to the drop height, or after this many steps
+# (the gap understates the distance where only edge pairs separate, and steps there are short).
+_LOWERING_TOL_M = 1e-9
+_LOWERING_STEPS = 200
+# Units of the static search for a resting pose (one unit: a typical settling correction) and
+# how many of them it may move.
+_HEIGHT_STEP_M = 1e-4
+_TILT_STEP_RAD = 1e-3
+_STATIC_REACH = 100.0
+_STATIC_RESIDUAL = 1e-8
+# Quasi-static settling (`_tip_to_rest`): clearance kept at the pivot while the rover turns
+# about it, depth pressed in to read the contact points, the angle step of the search for the
+# next contact (the rover's far corner moves about 1 mm per step) and its resolution, the
+# largest turn about one pivot, and how many pivots before the dynamic settle takes over.
+_PIVOT_LIFT_M = 1e-10
+_PROBE_DEPTH_M = 1e-8
+_PIVOT_STEP_RAD = 5e-3
+_PIVOT_TOL_M = 1e-10
+_PIVOT_MAX_RAD = 0.5 * math.pi
+_PIVOTS = 24
+_UP = np.array([0.0, 0.0, 1.0])
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.0, *,
+                  drop_m: float = 0.0, max_time_s: float = 3000.0, dynamic: bool = False) -> NDArray[np.float64]:
+    """The rover of ``sim`` at rest on its terrain at (x, y), turned by ``yaw`` about +z:
+    state (13,).
+
+    1. The rover, level, is lowered until its hull is ``drop_m`` above the first terrain body
+       under it (stepping down by the gap, which never exceeds the true distance).
+    2. It tips onto the bodies that will hold it. By default quasi-statically
+       (``_tip_to_rest``): it turns about its support, a point or an edge, the way gravity
+       pulls it until it touches something new, and again, until its centre of mass is over
+       the polygon of its supports. That is the path of a slow tip with friction holding the
+       supports, with no bounce: the paper places its rover at rest, and how it came to rest is
+       not part of its study. With ``dynamic=True``, or if the quasi-static path finds no rest
+       (a support that friction cannot hold, no next contact, too many pivots), the rover is
+       released at rest, where that path ended or else where it was lowered, and integrated
+       with the model as it is (``HopSimulation.settle``) until at rest in contact by the
+       hop's rest test (``hop.settle_speed_m_s`` for ``hop.settle_time_s``).
+    3. The pose is finished statically: height and tilt are adjusted until the springs
+       (eq. 8) carry the weight with no tilting moment. (Integrating that last part would
+       take minutes: eq. 9 scales the damping with the depth, here a fraction of a
+       millimetre, and barely damps the small bounce left on the rocks.)
+
+    The state returned is at rest in the frame (``dynamics.at_rest``: zero velocity, the shell
+    turning with a spinning frame). Friction holds the rover there (its
+    tangential load is below ``mu`` times the normal load); the regularised friction of
+    eq. 11 does not hold it quite still but lets it creep at ``v_eps F_t / (2 mu F_n)``.
+
+    Raises ``ValueError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` for a
+    position off the terrain (the hull must fit on the plane) or a non-finite value, and
+    ``hop.SimulationError`` if the dynamic settle is not at rest after ``max_time_s``.
+    """
+    state = placed_state(sim, x_m, y_m, yaw_rad, drop_m, pressed=False)
+    if not dynamic and drop_m == 0.0:
+        tipped = _tip_to_rest(sim, state)
+        if tipped is not None:
+            static = _static_pose(sim, tipped)
+            # _static_pose returns states at rest in the frame (its poses go through at_rest).
+            if static is not tipped and _held_by_friction(sim, static):
+                return static
+            # Released where the quasi-static path ended, on the supports it found.
+            state = at_rest(tipped, sim.gravity)
+    return _static_pose(sim, at_rest(sim.settle(state, max_time_s), sim.gravity))
+
+
+def placed_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.0,
+                 clearance_m: float = 0.0, *, pressed: bool = True) -> NDArray[np.float64]:
+    """The rover level at (x, y), turned by ``yaw`` about +z, at rest, lowered until its hull
+    is ``clearance_m`` above the first terrain body under it (``start.placement = placed``;
+    step 1 of ``settled_state``): state (13,). With no clearance and ``pressed``, it is then
+    pressed in, level, until the springs carry its weight (on flat ground: the resting
+    state); nothing balances the moment of that load about the centre of mass, so on rocks
+    it starts to tip as the brake starts. (Merely touching, with nothing pressed in, the
+    rover would bounce on the elastic layer at nanometres with next to no damping, eq. 9,
+    and the integrator would chatter between contact start and end.)
+
+    Raises ``ValueError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` /
+    ``start.clearance_m`` for a position off the terrain (the hull must fit on the plane) or a
+    non-finite value."""
+    terrain = sim.terrain
+    radius = sim.hull_radius_m
+    if not (_is_number(clearance_m) and math.isfinite(clearance_m) and clearance_m >= 0.0):
+        raise ValueError(f"start.clearance_m = {clearance_m!r}: must be a finite number >= 0")
+    for key, value in (("start.x_m", x_m), ("start.y_m", y_m), ("start.yaw_rad", yaw_rad)):
+        if not (_is_number(value) and math.isfinite(value)):
+            raise ValueError(f"{key} = {value!r}: must be a finite number")
+    size = terrain.size_m
+    if size is not None:
+        limit = 0.5 * size - radius
+        for key, value in (("start.x_m", x_m), ("start.y_m", y_m)):
+            if abs(value) > limit:
+                raise ValueError(f"{key} = {value!r}: off the terrain; the rover (hull radius "
+                                 f"{radius:.3f} m) fits on the {size:g} m plane for |{key}| <= {limit:.3f}")
+    q = quat_from_rotvec([0.0, 0.0, yaw_rad])
+    low = float((sim.model.hull_vertices @ rotation_matrix(q).T)[:, 2].min())
+    state = np.zeros(STATE_SIZE)
+    state[0:3] = (x_m, y_m, terrain.top_height_near(x_m, y_m, radius) - low + clearance_m)
+    state[6:10] = q
+    for _ in range(_LOWERING_STEPS):
+        gap = sim.gap(state)
+        if gap - clearance_m <= _LOWERING_TOL_M:
+            break
+        state[2] -= gap - clearance_m
+    if pressed and clearance_m == 0.0:
+        loaded = _pressed(sim, state)
+        state = state if loaded is None else loaded
+    return at_rest(state, sim.gravity)
+
+
+def _held_by_friction(sim: HopSimulation, state: NDArray[np.float64]) -> bool:
+    """Whether friction can hold the springs' load at ``state``, taken at rest in the frame:
+    its horizontal part below ``mu`` times its vertical part (at rest the springs alone act;
+    friction must cancel the horizontal part)."""
+    force = sim.contact_state(at_rest(state, sim.gravity))[1]
+    return bool(np.hypot(force[0], force[1]) < sim.contact.friction_mu * force[2])
+
+
+def _tip_to_rest(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The rover of ``state`` (just touching the terrain, at rest) tipped quasi-statically
+    onto supports that hold it, or ``None`` if that path ends nowhere (see ``settled_state``).
+
+    Each step reads the supports: the corners of the contact patches of the rover's hull,
+    grown about its centre of mass until each face has moved out by at least
+    ``_PROBE_DEPTH_M`` (so that contacts on the rover's sides count, and pivots left
+    ``_PIVOT_LIFT_M`` clear do too). If the centre of mass, seen from above (gravity along -z),
+    is inside their convex hull by more than ``_PIVOT_TOL_M``, the rover rests. Otherwise it
+    pivots about the point of that hull nearest the centre of mass (about the support there,
+    or about the hull edge there), the way that lowers the centre of mass, with the pivot
+    lifted ``_PIVOT_LIFT_M`` so that it reads as clear. It turns by the smallest angle at which
+    the gap closes: stepping by ``_PIVOT_STEP_RAD``, then bisecting down to ``_PIVOT_TOL_M`` of
+    motion.
+    """
+    hull_vertices = sim.model.hull_vertices
+    grow = 1.0 + _PROBE_DEPTH_M / float(sim.hull.offsets.min())
+    probe = sim.hull.scaled(grow)
+    for _ in range(_PIVOTS):
+        supports = sim.terrain.contact_points(probe.transformed(rotation_matrix(state[6:10]), state[0:3]))
+        if len(supports) == 0:
+            return None
+        pivot = _pivot(state[0:3], supports)
+        if pivot is None:
+            return state
+        point, axis = pivot
+        point = point + _PIVOT_LIFT_M * _UP
+        lifted = state.copy()
+        lifted[2] += _PIVOT_LIFT_M
+        base = Rotation.from_quat(lifted[6:10])
+        arm = lifted[0:3] - point
+        reach = float(np.linalg.norm(np.cross(hull_vertices @ base.as_matrix().T + arm, axis), axis=1).max())
+
+        def turned(phi: float) -> NDArray[np.float64]:
+            turn = Rotation.from_rotvec(phi * axis)
+            out = lifted.copy()
+            out[0:3] = point + turn.apply(arm)
+            out[6:10] = (turn * base).as_quat()
+            return out
+
+        lo, hi = 0.0, None
+        while lo < _PIVOT_MAX_RAD:
+            phi = min(lo + _PIVOT_STEP_RAD, _PIVOT_MAX_RAD)
+            if sim.gap(turned(phi)) < 0.0:
+                hi = phi
+                break
+            lo = phi
+        if hi is None:
+            return None
+        while (hi - lo) * reach > _PIVOT_TOL_M:
+            mid = 0.5 * (lo + hi)
+            if sim.gap(turned(mid)) < 0.0:
+                hi = mid
+            else:
+                lo = mid
+        state = turned(lo)
+    return None
+
+
+def _pivot(com: NDArray[np.float64], supports: NDArray[np.float64]):
+    """``None`` if ``com`` is over the convex hull of ``supports`` (k, 3) seen from above;
+    else ``(point, unit axis)``: the line through the hull's nearest point to ``com`` about
+    which gravity (along -z) turns the rover, along the hull edge there or, at a hull corner,
+    horizontal and square to the corner-to-``com`` direction."""
+    xy = supports[:, :2]
+    c = com[:2]
+    ring = _ring(xy)
+    if len(ring) >= 3:
+        a, b = xy[ring], xy[np.roll(ring, -1)]
+        edge = b - a
+        rel = c - a
+        inside = (edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]) / np.linalg.norm(edge, axis=1)
+        if inside.min() > _PIVOT_TOL_M:
+            return None
+    elif len(ring) == 1:
+        ring = np.repeat(ring, 2)
+    ends = supports[ring], supports[np.roll(ring, -1)]
+    best = (math.inf, None)
+    for p, q in zip(*ends):
+        d = q[:2] - p[:2]
+        length2 = float(d @ d)
+        t = 0.0 if length2 == 0.0 else min(max(float((c - p[:2]) @ d) / length2, 0.0), 1.0)
+        near = p[:2] + t * d
+        dist = float(np.hypot(*(c - near)))
+        if dist < best[0]:
+            best = (dist, (p, q, t))
+    p, q, t = best[1]
+    if 0.0 < t < 1.0:
+        axis = _unit(q - p)
+        point = p
+    else:
+        point = p if t == 0.0 else q
+        away = np.array([c[0] - point[0], c[1] - point[1], 0.0])
+        axis = np.cross(_UP, away)
+        size = np.linalg.norm(axis)
+        axis = axis / size if size > 0.0 else np.array([1.0, 0.0, 0.0])
+    # Turn the way that lowers the centre of mass: d(com_z)/dphi = (axis x (com - point))_z < 0.
+    if np.cross(axis, com - point)[2] > 0.0:
+        axis = -axis
+    return point, axis
+
+
+def _ring(xy: NDArray[np.float64]) -> NDArray[np.intp]:
+    """Indices of the convex hull of points ``xy`` (k, 2), counter-clockwise; for points that
+    span no area, the two extremes along their spread (or one index for a single point)."""
+    spread = xy - xy.mean(axis=0)
+    if len(xy) >= 3:
+        sv = np.linalg.svd(spread, compute_uv=False)
+        if sv[1] > 1e-9 * max(sv[0], 1e-300) and sv[1] > _PIVOT_TOL_M:
+            try:
+                return ConvexHull(xy).vertices
+            except QhullError:
+                pass
+    if len(xy) == 1 or np.abs(spread).max() <= _PIVOT_TOL_M:
+        return np.array([0])
+    direction = np.linalg.svd(spread, full_matrices=False)[2][0]
+    along = spread @ direction
+    return np.array([int(np.argmin(along)), int(np.argmax(along))])
+
+
+def _static_pose(sim: HopSimulation, rest: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``rest`` moved in height and tilted about the centre of mass (x, y and yaw are held by
+    friction) to where the spring forces of the elements (eq. 8; with no motion, damping and
+    friction vanish) balance the weight and exert no tilting moment. ``rest`` itself if that
+    pose is not found nearby or no longer touches the terrain."""
+    weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, rest[0:3])[2])
+    scale = abs(weight)
+    rot = Rotation.from_quat(rest[6:10])
+
+    def pose(p):
+        out = rest.copy()
+        out[2] += p[0] * _HEIGHT_STEP_M
+        out[6:10] = (Rotation.from_rotvec([p[1] * _TILT_STEP_RAD, p[2] * _TILT_STEP_RAD, 0.0]) * rot).as_quat()
+        return at_rest(out, sim.gravity)
+
+    def residual(p):
+        _, force, moment, _, _ = sim.contact_state(pose(p))
+        return [(force[2] + weight) / scale, moment[0] / (scale * sim.hull_radius_m),
+                moment[1] / (scale * sim.hull_radius_m)]
+
+    # First the height alone, where the springs carry the weight, a start from which the full
+    # search converges: pressed just into a rock's tip, a rover feels almost nothing, and a
+    # Newton step from there overshoots.
+    pressed = _pressed(sim, rest)
+    if pressed is None:
+        return rest
+    dz = (pressed[2] - rest[2]) / _HEIGHT_STEP_M
+    solution = root(residual, np.array([dz, 0.0, 0.0]), method="hybr")
+    if not (solution.success and np.abs(solution.x).max() < _STATIC_REACH
+            and np.abs(residual(solution.x)).max() < _STATIC_RESIDUAL):
+        return rest
+    static = pose(solution.x)
+    return static if sim.gap(static) < 0.0 else rest
+
+
+def _pressed(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """``state`` at rest (``dynamics.at_rest``) moved along z, attitude held, to where the
+    vertical load of the springs (eq. 8) carries the weight (it grows with the depth); ``None``
+    if no such height is found within 2^60 nm of it."""
+    weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, state[0:3])[2])
+
+    still = at_rest(state, sim.gravity)
+
+    def lift(dz):
+        moved = still.copy()
+        moved[2] += dz
+        return (sim.contact_state(moved)[1][2] + weight) / abs(weight)
+
+    step, start = 1e-9, lift(0.0)
+    side = -1.0 if start < 0.0 else 1.0
+    for _ in range(60):
+        if (lift(side * step) > 0.0) != (start > 0.0):
+            break
+        step *= 2.0
+    else:
+        return None
+    out = still.copy()
+    out[2] += brentq(lift, 0.0, side * step, xtol=1e-12) if start != 0.0 else 0.0
+    return out

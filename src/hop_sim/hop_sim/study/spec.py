@@ -1,0 +1,526 @@
+"""Study files: many take-offs, defined in YAML, validated and expanded into runs (SPEC §5).
+
+A study is the paper's §2.2 / §3.1 experiment, or a variant of it: a set of *parts*, each a
+cartesian product of terrains x terrain seeds x take-off positions x a grid of config values,
+on top of one base configuration. Every run is one take-off (``follow="takeoff"``) built by
+``scenario.build``, the same path as ``hop takeoff`` and the simulator node; a control part's
+runs are hops of the trial-hop strategy instead (below).
+
+Study file schema (YAML; every key but ``name`` and ``parts`` optional)::
+
+    name: paper                    # [A-Za-z0-9_-]+; names the default output folder out/<name>
+    description: free text         # copied into the report
+    config: ../takeoff.yaml        # a ROS 2 parameter file, relative to the study file
+    base: {contact.friction_mu: 0.75}   # config overrides for every run (dotted or nested keys)
+    output: out/paper              # default for --out (relative to the working directory)
+    parts:
+      - name: friction_sweep       # unique within the study, [A-Za-z0-9_-]+
+        analysis: friction         # friction | positions | sweep (default sweep) | control, see report.analyze
+        terrains: [flat, rocks_1_2cm]   # terrain presets (rockfield.PRESETS)
+        seeds: [0]                 # terrain seeds (default [0])
+        set: {brake.t_c_s: 0.05}   # overrides for this part, on top of base
+        grid:                      # every combination of these values is a run
+          contact.friction_mu: [0.15, 0.25]
+        positions: {random: 100, seed: 1, margin_m: 0.25}   # or [[x, y], [x, y, yaw], ...]
+        fit: proportional          # sweep only: fit v_h = k x through the origin (eq. 30)
+
+A part with ``analysis: control`` plays the trial-hop strategy (SPEC §6) instead of one
+take-off per run; it needs a ``control`` block (``CONTROL_KEYS``; only ``targets_m`` required)::
+
+    control:
+      targets_m: [0.5, 1, 2, 5, 10]     # target hop distances (m)
+      methods: [flat, paper, repeated]   # of hop_sim.control.strategy.METHODS (default: all but shooting)
+      headings_rad: random               # or a list; random: one heading per position, uniform
+      heading_seed: 0                    #   in [-pi, pi), seeded (seed, terrain seed, crc32(preset), i)
+      follow: touchdown                  # or rest: how far each real hop is followed
+      beta_trial_rad_s2: 20.0            # the controller's defaults
+      beta_max_rad_s2: 1000.0
+      g_m_s2: 0.0                        # eq. 31's g; 0: |gravity| at the start
+
+Each of its runs is one (start, grid point, heading, target, method) and one row of the
+``control_runs`` table (``store``); the runs of one start, grid point and heading are one
+task, played by ``hop_sim.control.strategy.play`` from the same settled start state (the trial hop,
+each method's real hop, the repeated calibration's second hop). The flat-ground calibration of
+``flat`` is a trial hop on flat ground at the origin with the part's configuration, made once
+per worker and wheel direction.
+
+``positions`` omitted: the configured start (``start.x_m``, ``start.y_m``, ``start.yaw_rad``;
+by default the terrain origin, as in the paper). ``random``: ``N`` positions uniform on the
+terrain square less ``margin_m`` (default 0.25 m; at least the rover's hull radius, so the rover
+fits) from each edge, at the configured yaw, drawn from ``numpy.random.default_rng`` seeded with
+``(seed, terrain seed, crc32(preset))``: each terrain gets its own positions, as in the paper,
+the same ones whatever the grid value, so a grid is paired across positions. ``terrain.preset``
+and ``terrain.seed`` come only from ``terrains`` / ``seeds``; ``start.x_m`` / ``start.y_m`` not from
+``grid``, nor from ``set`` / ``base`` when ``positions`` is given.
+
+A study file is not a ROS 2 parameter file: its parts are a list of mappings, which ROS
+parameters cannot express; its ``base`` and ``set`` hold ordinary config keys.
+
+Validation (``load_study``) happens before any run: unknown keys in the file or in the config,
+wrong types and out-of-range values (each distinct config is built with the flat terrain, which
+checks every key but the rock field's; the rock field's spec is checked on its own), an empty
+grid, an unknown preset, a position off the terrain. Errors are ``StudyError``, one line
+naming the file and where in it. ``store.prepare_output`` checks that the output folder is writable.
+
+Each run has an id, the first 16 hex digits of the SHA-256 of the canonical JSON of its inputs
+(its part's name and its full merged configuration, which holds the terrain preset and seed and
+the start position). Results are rows in ``<out>/results.sqlite`` (``store``), committed as each
+run arrives; a rerun runs only the ids not yet there, so an interrupted study loses nothing
+finished. A run that fails (an integration error, a rover that does not settle) is a row with
+``ok = 0`` and the error: finished, and not run again.
+
+Starting states (``start.placement``, as ``hop takeoff`` has them): ``settled``, on flat ground
+the rover rests sunk by m g / (c_l A) (``Scenario.resting_state``, exact there) and on rocks it
+is first settled at rest where it is placed (``placement.settled_state``); ``placed``, level and
+lowered to ``start.clearance_m`` above the terrain (``placement.placed_state``). Each worker
+(``tasks``) builds a terrain once and keeps it for the runs that follow (building the 1-2 cm
+field takes seconds), and keeps settled states by everything settling depends on (the
+configuration less the brake), so a sweep over the brake settles each position once.
+``runner.run_study`` runs them on Dask.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import pathlib
+import re
+import zlib
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import yaml
+
+from hop_sim import config, scenario
+from hop_sim.control import strategy
+from hop_sim.model.rockfield import PRESETS, RockFieldSpec
+from hop_sim.report.analyze import ANALYSES
+
+CONTROL_METHODS = strategy.METHODS
+CONTROL_KEYS = {"targets_m", "methods", "headings_rad", "heading_seed", "follow", "beta_trial_rad_s2",
+                "beta_max_rad_s2", "g_m_s2"}
+FITS = ("none", "proportional")
+DEFAULT_MARGIN_M = 0.25
+_NAME = re.compile(r"^[A-Za-z0-9_-]+$")
+_TOP_KEYS = {"name", "description", "config", "base", "output", "parts"}
+_PART_KEYS = {"name", "analysis", "terrains", "seeds", "set", "grid", "positions", "fit", "control"}
+_POSITION_KEYS = {"random", "seed", "margin_m"}
+# Keys a study sets through its own fields; in base / set / grid they would be ambiguous.
+_TERRAIN_KEYS = ("terrain.preset", "terrain.seed")
+_POSITION_CONFIG_KEYS = ("start.x_m", "start.y_m")
+
+
+class StudyError(ValueError):
+    """A bad study file or output folder; the message is one line."""
+
+
+@dataclass(frozen=True)
+class Positions:
+    """Where a part's take-offs start: ``points`` (x, y and yaw, None for the configured yaw),
+    or ``random`` positions, or neither (the configured start)."""
+
+    points: tuple[tuple[float, float, float | None], ...] = ()
+    random: int = 0
+    seed: int = 0
+    margin_m: float = DEFAULT_MARGIN_M
+
+    def draw(self, size_m: float, terrain_seed: int, preset: str) -> list[dict[str, float]]:
+        """The start overrides of each position on a terrain of side ``size_m``."""
+        if self.random:
+            half = 0.5 * size_m - self.margin_m
+            rng = np.random.default_rng([self.seed, terrain_seed, zlib.crc32(preset.encode())])
+            return [{"start.x_m": float(x), "start.y_m": float(y)} for x, y in rng.uniform(-half, half, (self.random, 2))]
+        if self.points:
+            return [{"start.x_m": x, "start.y_m": y, **({} if yaw is None else {"start.yaw_rad": yaw})}
+                    for x, y, yaw in self.points]
+        return [{}]
+
+
+@dataclass(frozen=True)
+class Control:
+    """A control part's targets, methods, headings and controller settings (module docstring)."""
+
+    targets_m: tuple[float, ...]
+    methods: tuple[str, ...] = ("flat", "paper", "repeated")
+    headings_rad: tuple[float, ...] | None = None   # None: random, one per position
+    heading_seed: int = 0
+    follow: str = "touchdown"
+    beta_trial_rad_s2: float = 20.0
+    beta_max_rad_s2: float = 1000.0
+    g_m_s2: float = 0.0
+
+    def headings(self, terrain_seed: int, preset: str, position: int) -> tuple[float, ...]:
+        if self.headings_rad is not None:
+            return self.headings_rad
+        rng = np.random.default_rng([self.heading_seed, terrain_seed, zlib.crc32(preset.encode()), position])
+        return (float(rng.uniform(-math.pi, math.pi)),)
+
+
+@dataclass(frozen=True)
+class Part:
+    name: str
+    analysis: str
+    terrains: tuple[str, ...]
+    seeds: tuple[int, ...]
+    overrides: dict[str, Any]
+    grid: dict[str, tuple[Any, ...]]
+    positions: Positions
+    fit: str = "none"
+    control: Control | None = None
+
+
+@dataclass(frozen=True)
+class Run:
+    """One take-off of a study: its inputs. ``overrides`` are the keys the study sets (base,
+    part, grid point, terrain, position); ``config`` is the full merged configuration."""
+
+    id: str
+    part: str
+    index: int
+    terrain: str
+    terrain_seed: int
+    x_m: float
+    y_m: float
+    yaw_rad: float
+    overrides: dict[str, Any]
+    config: dict[str, Any]
+    #: control runs: target_m, heading_rad, method and the part's controller settings
+    control: dict[str, Any] | None = None
+
+    @property
+    def task(self) -> str:
+        """Runs with the same task are played together: a control part's runs from one start,
+        grid point and heading; any other run alone."""
+        if self.control is None:
+            return self.id
+        shared = {k: v for k, v in self.control.items() if k not in ("target_m", "method")}
+        return run_id(self.part, self.config, shared)
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    description: str
+    path: pathlib.Path
+    base: dict[str, Any]
+    parts: tuple[Part, ...]
+    output: pathlib.Path
+    runs: tuple[Run, ...] = field(repr=False)
+    text: str = field(repr=False, default="")
+
+    @property
+    def varied_keys(self) -> list[str]:
+        """Config keys the study sets anywhere, in first-seen order (the CSV's input columns)."""
+        own = {*_TERRAIN_KEYS, *_POSITION_CONFIG_KEYS, "start.yaw_rad"}
+        keys: dict[str, None] = {}
+        for run in self.runs:
+            keys.update(dict.fromkeys(k for k in run.overrides if k not in own))
+        return list(keys)
+
+
+# --- loading and validation -------------------------------------------------------------
+
+def _number(where: str, value: Any, *, integer: bool = False, minimum: float | None = None) -> float | int:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and integer:
+        ok = float(value) == int(value)
+    if ok and minimum is not None:
+        ok = value >= minimum
+    if not ok:
+        kind = "an integer" if integer else "a finite number"
+        raise StudyError(f"{where} = {value!r}: must be {kind}" + (f" >= {minimum:g}" if minimum is not None else ""))
+    return int(value) if integer else float(value)
+
+
+def _mapping(where: str, value: Any) -> dict[str, Any]:
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise StudyError(f"{where}: must be a mapping of config keys to values")
+    return config.flatten(value)
+
+
+def _unknown(where: str, given: Mapping[str, Any], allowed: set[str]) -> None:
+    extra = sorted(set(given) - allowed)
+    if extra:
+        raise StudyError(f"{where}: unknown key {extra[0]!r} (allowed: {', '.join(sorted(allowed))})")
+
+
+def _positions(where: str, value: Any) -> Positions:
+    if value is None:
+        return Positions()
+    if isinstance(value, Mapping):
+        _unknown(where, value, _POSITION_KEYS)
+        if "random" not in value:
+            raise StudyError(f"{where}: needs 'random: N' (or give a list of [x, y] points)")
+        return Positions(random=_number(f"{where}.random", value["random"], integer=True, minimum=1),
+                         seed=_number(f"{where}.seed", value.get("seed", 0), integer=True, minimum=0),
+                         margin_m=_number(f"{where}.margin_m", value.get("margin_m", DEFAULT_MARGIN_M), minimum=0))
+    if isinstance(value, list) and value:
+        points = []
+        for i, p in enumerate(value):
+            if not (isinstance(p, list) and len(p) in (2, 3)):
+                raise StudyError(f"{where}[{i}] = {p!r}: must be [x, y] or [x, y, yaw] (m, m, rad)")
+            xs = [_number(f"{where}[{i}]", c) for c in p]
+            points.append((xs[0], xs[1], xs[2] if len(xs) == 3 else None))
+        return Positions(points=tuple(points))
+    raise StudyError(f"{where}: must be {{random: N, seed: S, margin_m: M}} or a non-empty list of [x, y] points")
+
+
+def _part(where: str, raw: Any, names: set[str]) -> Part:
+    if not isinstance(raw, Mapping):
+        raise StudyError(f"{where}: must be a mapping")
+    _unknown(where, raw, _PART_KEYS)
+    name = raw.get("name")
+    if not (isinstance(name, str) and _NAME.match(name)):
+        raise StudyError(f"{where}.name = {name!r}: must be a name of letters, digits, '_' or '-'")
+    if name in names:
+        raise StudyError(f"{where}.name = {name!r}: another part has this name")
+    where = f"{where} ({name})"
+    analysis = raw.get("analysis", "sweep")
+    if analysis not in ANALYSES:
+        raise StudyError(f"{where}.analysis = {analysis!r}: must be one of {', '.join(ANALYSES)}")
+    terrains = raw.get("terrains")
+    if not (isinstance(terrains, list) and terrains):
+        raise StudyError(f"{where}.terrains: must be a non-empty list of presets ({', '.join(PRESETS)})")
+    for preset in terrains:
+        if preset not in PRESETS:
+            raise StudyError(f"{where}.terrains: unknown preset {preset!r} (available: {', '.join(PRESETS)})")
+    seeds = raw.get("seeds", [0])
+    if not (isinstance(seeds, list) and seeds):
+        raise StudyError(f"{where}.seeds: must be a non-empty list of integers >= 0")
+    seeds = [_number(f"{where}.seeds", s, integer=True, minimum=0) for s in seeds]
+    overrides = _mapping(f"{where}.set", raw.get("set"))
+    grid_raw = raw.get("grid")
+    grid: dict[str, tuple[Any, ...]] = {}
+    if "grid" in raw:
+        if not (isinstance(grid_raw, Mapping) and grid_raw):
+            raise StudyError(f"{where}.grid: empty; give at least one config key with a list of values")
+        for key, values in grid_raw.items():
+            if not (isinstance(values, list) and values):
+                raise StudyError(f"{where}.grid.{key}: empty; must be a non-empty list of values")
+            if len(set(map(repr, values))) != len(values):
+                raise StudyError(f"{where}.grid.{key}: repeats a value")
+            grid[str(key)] = tuple(values)
+    positions = _positions(f"{where}.positions", raw.get("positions"))
+    fit = raw.get("fit", "none")
+    if fit not in FITS:
+        raise StudyError(f"{where}.fit = {fit!r}: must be one of {', '.join(FITS)}")
+    if fit != "none" and analysis != "sweep":
+        raise StudyError(f"{where}.fit: only for analysis: sweep")
+    for key in _TERRAIN_KEYS:
+        if key in overrides or key in grid:
+            raise StudyError(f"{where}: {key} is set by terrains / seeds, not by set or grid")
+    for key in _POSITION_CONFIG_KEYS:
+        if key in grid or (key in overrides and "positions" in raw):
+            raise StudyError(f"{where}: {key} is set by positions")
+    if analysis == "sweep" and len(grid) != 1:
+        raise StudyError(f"{where}: analysis: sweep needs a grid of exactly one config key")
+    if analysis == "friction" and list(grid) != ["contact.friction_mu"]:
+        raise StudyError(f"{where}: analysis: friction needs a grid of contact.friction_mu alone")
+    if analysis == "positions":
+        if grid:
+            raise StudyError(f"{where}: analysis: positions takes no grid (one configuration, many positions)")
+        if not positions.random:
+            raise StudyError(f"{where}: analysis: positions needs positions: {{random: N, ...}}")
+    if (analysis == "control") != ("control" in raw):
+        raise StudyError(f"{where}: " + ("analysis: control needs a control block (targets_m, ...)" if "control" not in raw
+                                         else "control: only for analysis: control"))
+    control = _control(f"{where}.control", raw["control"]) if "control" in raw else None
+    if control is not None:
+        for key in ("brake.beta_rad_s2", "brake.pair"):
+            if key in grid:
+                raise StudyError(f"{where}: {key} is chosen by the controller in analysis: control, not by grid")
+    return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit, control)
+
+
+def _control(where: str, raw: Any) -> Control:
+    if not isinstance(raw, Mapping):
+        raise StudyError(f"{where}: must be a mapping with targets_m, methods, ...")
+    _unknown(where, raw, CONTROL_KEYS)
+    targets = raw.get("targets_m")
+    if not (isinstance(targets, list) and targets):
+        raise StudyError(f"{where}.targets_m: must be a non-empty list of distances (m)")
+    targets = [_number(f"{where}.targets_m", t) for t in targets]
+    if min(targets) <= 0 or len(set(targets)) != len(targets):
+        raise StudyError(f"{where}.targets_m = {targets!r}: must be distinct distances > 0 (m)")
+    methods = raw.get("methods", list(Control.methods))
+    if not (isinstance(methods, list) and methods) or len(set(methods)) != len(methods):
+        raise StudyError(f"{where}.methods: must be a non-empty list of distinct methods ({', '.join(CONTROL_METHODS)})")
+    for method in methods:
+        if method not in CONTROL_METHODS:
+            raise StudyError(f"{where}.methods: unknown method {method!r} (available: {', '.join(CONTROL_METHODS)})")
+    headings = raw.get("headings_rad", "random")
+    if headings == "random":
+        headings = None
+    elif isinstance(headings, list) and headings:
+        headings = tuple(_number(f"{where}.headings_rad", h) for h in headings)
+        if len(set(headings)) != len(headings):
+            raise StudyError(f"{where}.headings_rad: repeats a value")
+    else:
+        raise StudyError(f"{where}.headings_rad = {headings!r}: must be random or a non-empty list of angles (rad)")
+    follow = raw.get("follow", "touchdown")
+    if follow not in ("touchdown", "rest"):
+        raise StudyError(f"{where}.follow = {follow!r}: must be touchdown or rest")
+    beta_trial = _number(f"{where}.beta_trial_rad_s2", raw.get("beta_trial_rad_s2", Control.beta_trial_rad_s2))
+    beta_max = _number(f"{where}.beta_max_rad_s2", raw.get("beta_max_rad_s2", Control.beta_max_rad_s2))
+    for key, value in (("beta_trial_rad_s2", beta_trial), ("beta_max_rad_s2", beta_max)):
+        if value <= 0:
+            raise StudyError(f"{where}.{key} = {value!r}: must be > 0")
+    return Control(targets_m=tuple(targets), methods=tuple(methods), headings_rad=headings,
+                   heading_seed=_number(f"{where}.heading_seed", raw.get("heading_seed", 0), integer=True, minimum=0),
+                   follow=follow, beta_trial_rad_s2=beta_trial, beta_max_rad_s2=beta_max,
+                   g_m_s2=_number(f"{where}.g_m_s2", raw.get("g_m_s2", 0.0), minimum=0))
+
+
+def run_id(part: str, cfg: Mapping[str, Any], control: Mapping[str, Any] | None = None) -> str:
+    """The id of a run: its inputs, hashed (see the module docstring)."""
+    inputs = {"part": part, "config": dict(cfg)}
+    if control is not None:
+        inputs["control"] = dict(control)
+    text = json.dumps(inputs, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _check_rock_field(where: str, cfg: Mapping[str, Any]) -> None:
+    """The rock field's spec (cheap: no rocks are drawn), as ``terrain.make_terrain`` builds it."""
+    bin_m = PRESETS[cfg["terrain.preset"]]
+    if bin_m is None:
+        return
+    shapes = tuple(name.strip() for name in cfg["terrain.shapes"].split(","))
+    try:
+        RockFieldSpec(d_min_m=cfg["terrain.d_min_m"] or bin_m[0], d_max_m=cfg["terrain.d_max_m"] or bin_m[1],
+                              alpha=cfg["terrain.alpha"], size_m=cfg["terrain.size_m"],
+                              embed_fraction=cfg["terrain.embed_fraction"], shapes=shapes, name=cfg["terrain.preset"])
+    except ValueError as exc:
+        raise StudyError(f"{where}: {str(exc).splitlines()[0]}") from None
+
+
+def load_study(path: str | pathlib.Path) -> Study:
+    """Read and validate a study file and expand it into its runs; ``StudyError`` if bad."""
+    path = pathlib.Path(path)
+    try:
+        text = path.read_text()
+        document = yaml.safe_load(text)
+    except OSError as exc:
+        raise StudyError(f"{path}: cannot read ({exc.strerror})") from None
+    except yaml.YAMLError as exc:
+        raise StudyError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from None
+    if not isinstance(document, Mapping):
+        raise StudyError(f"{path}: expected a mapping with name and parts at the top")
+    _unknown(str(path), document, _TOP_KEYS)
+    name = document.get("name")
+    if not (isinstance(name, str) and _NAME.match(name)):
+        raise StudyError(f"{path}: name = {name!r}: must be a name of letters, digits, '_' or '-'")
+    description = document.get("description", "")
+    if not isinstance(description, str):
+        raise StudyError(f"{path}: description: must be text")
+    output = document.get("output", f"out/{name}")
+    if not isinstance(output, str) or not output:
+        raise StudyError(f"{path}: output = {output!r}: must be a folder path")
+    file_layer: dict[str, Any] = {}
+    if document.get("config") is not None:
+        if not isinstance(document["config"], str):
+            raise StudyError(f"{path}: config: must be the path of a ROS 2 parameter file")
+        try:
+            file_layer = config.parameters_from_file(path.parent / document["config"])
+        except config.ConfigError as exc:
+            raise StudyError(f"{path}: config: {exc}") from None
+    base = _mapping(f"{path}: base", document.get("base"))
+    for key in _TERRAIN_KEYS:
+        if key in base:
+            raise StudyError(f"{path}: base: {key} is set by each part's terrains / seeds")
+    raw_parts = document.get("parts")
+    if not (isinstance(raw_parts, list) and raw_parts):
+        raise StudyError(f"{path}: parts: must be a non-empty list")
+    parts: list[Part] = []
+    for i, raw in enumerate(raw_parts):
+        parts.append(_part(f"{path}: parts[{i}]", raw, {p.name for p in parts}))
+    study = Study(name=name, description=description.strip(), path=path, base=base, parts=tuple(parts),
+                  output=pathlib.Path(output), runs=(), text=text)
+    runs = tuple(_expand(study, file_layer))
+    seen: dict[str, Run] = {}
+    for run in runs:
+        if run.id in seen:
+            raise StudyError(f"{path}: parts ({run.part}): run {run.index} has the same inputs as run "
+                             f"{seen[run.id].index} (a repeated grid value or position)")
+        seen[run.id] = run
+    return dataclasses.replace(study, runs=runs)
+
+
+def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
+    """Every run of the study, validated, in part, terrain, seed, position, grid order."""
+    checked: dict[str, float] = {}   # validated non-terrain configs -> the rover's hull radius
+    for i, part in enumerate(study.parts):
+        where = f"{study.path}: parts[{i}] ({part.name})"
+        layer = {**study.base, **part.overrides}
+        points = itertools.product(*part.grid.values())
+        grid_points = [dict(zip(part.grid, values)) for values in points]
+        index = 0
+        for preset, seed in itertools.product(part.terrains, part.seeds):
+            try:
+                terrain_cfg = config.merge(file_layer, layer, {"terrain.preset": preset, "terrain.seed": seed})
+            except config.ConfigError as exc:
+                raise StudyError(f"{where}: {exc}") from None
+            _check_rock_field(where, terrain_cfg)
+            for p, start in enumerate(part.positions.draw(terrain_cfg["terrain.size_m"], seed, preset)):
+                for point in grid_points:
+                    overrides = {**layer, **point, "terrain.preset": preset, "terrain.seed": seed, **start}
+                    try:
+                        cfg = config.merge(file_layer, overrides)
+                    except config.ConfigError as exc:
+                        raise StudyError(f"{where}: {exc}") from None
+                    radius = _validate(where, cfg, checked)
+                    _check_position(where, cfg, radius, part.positions)
+                    for control in _control_points(part.control, seed, preset, p):
+                        yield Run(id=run_id(part.name, cfg, control), part=part.name, index=index, terrain=preset,
+                                  terrain_seed=seed, x_m=cfg["start.x_m"], y_m=cfg["start.y_m"],
+                                  yaw_rad=cfg["start.yaw_rad"], overrides=overrides, config=cfg, control=control)
+                        index += 1
+
+
+def _control_points(control: Control | None, terrain_seed: int, preset: str, position: int) -> Iterator[dict | None]:
+    """A control part's (heading, target, method) inputs at one position; one ``None`` for
+    other parts."""
+    if control is None:
+        yield None
+        return
+    settings = {"follow": control.follow, "beta_trial_rad_s2": control.beta_trial_rad_s2,
+                "beta_max_rad_s2": control.beta_max_rad_s2, "g_m_s2": control.g_m_s2}
+    for heading in control.headings(terrain_seed, preset, position):
+        for target in control.targets_m:
+            for method in control.methods:
+                yield {"heading_rad": heading, "target_m": target, "method": method, **settings}
+
+
+def _validate(where: str, cfg: dict[str, Any], checked: dict[str, float]) -> float:
+    """Build ``cfg`` on flat ground (every key's checks but the rock field's, which
+    ``_check_rock_field`` covers); returns the rover's hull radius."""
+    flat = {**cfg, "terrain.preset": "flat", "terrain.seed": 0, "start.x_m": 0.0, "start.y_m": 0.0}
+    key = json.dumps(flat, sort_keys=True)
+    if key not in checked:
+        try:
+            checked[key] = scenario.build(flat).simulation.hull_radius_m
+        except config.ConfigError as exc:
+            raise StudyError(f"{where}: {exc}") from None
+    return checked[key]
+
+
+def _check_position(where: str, cfg: dict[str, Any], radius: float, positions: Positions) -> None:
+    if positions.random and positions.margin_m < radius:
+        raise StudyError(f"{where}.positions.margin_m = {positions.margin_m:g}: must be at least the rover's "
+                         f"hull radius {radius:.3f} m, so that the rover fits on the terrain")
+    if PRESETS[cfg["terrain.preset"]] is None:
+        return
+    limit = 0.5 * cfg["terrain.size_m"] - radius
+    for key in ("start.x_m", "start.y_m"):
+        if abs(cfg[key]) > limit:
+            raise StudyError(f"{where}: {key} = {cfg[key]:g}: off the terrain; the rover fits for |{key}| <= {limit:.3f}")
+    if positions.random and 0.5 * cfg["terrain.size_m"] - positions.margin_m <= 0:
+        raise StudyError(f"{where}.positions.margin_m = {positions.margin_m:g}: leaves no room on the "
+                         f"{cfg['terrain.size_m']:g} m terrain")
