@@ -37,10 +37,10 @@ import time
 
 import numpy as np
 
-from hop_sim.control.planner import PlanError, calibrate, plan_hop, plan_hop_shooting, takeoff_velocity
 from hop_sim import config, scenario
-from hop_sim.sim.ballistic import effective_acceleration, fly
+from hop_sim.control.planner import PlanError, calibrate, plan_hop, plan_hop_shooting, takeoff_velocity
 from hop_sim.model.gravity import BODIES
+from hop_sim.sim.ballistic import effective_acceleration, fly
 
 BETA_TRIAL = 20.0
 BETA_MAX = 1000.0

@@ -27,9 +27,9 @@ import numpy as np
 
 from hop_sim import config, scenario
 from hop_sim.model.attitude import quat_from_rotvec
-from hop_sim.sim.dynamics import STATE_SIZE
 from hop_sim.model.geometry import polyhedron_contact_elements
 from hop_sim.model.rockfield import PRESETS
+from hop_sim.sim.dynamics import STATE_SIZE
 from hop_sim.sim.placement import settled_state
 
 REPEATS = 300

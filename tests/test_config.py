@@ -4,8 +4,8 @@ import pickle
 
 import numpy as np
 import pytest
-
 from conftest import ROOT
+
 from hop_sim import config, scenario
 from hop_sim.errors import NO_VALUE, ConfigError, HopError
 

@@ -20,7 +20,6 @@ import sys
 import time
 
 import pytest
-
 from conftest import INSTALL, ROOT
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

@@ -12,7 +12,6 @@ import sys
 import pytest
 import setuptools
 from catkin_pkg.package import parse_package
-
 from conftest import ROOT
 
 SETUP = ROOT / "tools" / "setup.sh"

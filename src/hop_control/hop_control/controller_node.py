@@ -32,14 +32,13 @@ import math
 import sys
 import threading
 
-from rclpy.action import ActionClient
-from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.node import Node
-from rcl_interfaces.msg import ParameterDescriptor
-
 from hop_msgs.action import ExecuteHop
 from hop_msgs.msg import BrakeCommand, RoverState
 from hop_msgs.srv import PlanHop
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionClient
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
 
 from hop_sim import config, scenario
 from hop_sim.control import strategy

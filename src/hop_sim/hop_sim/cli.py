@@ -96,7 +96,7 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
         built = scenario.build(cfg)
     except config.ConfigError as exc:
         raise UsageError(str(exc)) from None
-    from hop_sim.sim.hop import SimulationError
+    from hop_sim.errors import SimulationError
 
     try:
         result = built.run(follow="rest" if args.full else "takeoff")

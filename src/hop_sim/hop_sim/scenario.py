@@ -13,43 +13,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
-from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.errors import NO_VALUE, ConfigError
+from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 from hop_sim.model.contact import ContactParams
-from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.model.flywheel import BrakeCommand, FlywheelSet
 from hop_sim.model.gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
-from hop_sim.sim.hop import HopResult, HopSettings, HopSimulation, IntegratorSettings
 from hop_sim.model.terrain import FlatTerrain, RockTerrain, make_terrain
+from hop_sim.sim.ballistic import effective_acceleration
+from hop_sim.sim.dynamics import STATE_SIZE, at_rest
+from hop_sim.sim.hop import HopResult, HopSettings, HopSimulation, IntegratorSettings
 from hop_sim.sim.placement import placed_state, settled_state
-
-
-class _Shown(str):
-    """A value known only as the text an error message shows for it."""
-
-    def __repr__(self) -> str:
-        return str(self)
-
-
-def _as_config_error(build, *args, **kwargs):
-    """``build(*args, **kwargs)``, a ``ValueError`` it raises in the form ``key = value:
-    allowed`` (or ``key: allowed``) raised as that ``ConfigError``, message unchanged.
-
-    Only for the builders that raise ``ValueError``: ``terrain.make_terrain``,
-    ``placement.placed_state`` and ``settled_state``, ``IntegratorSettings``, ``HopSettings``
-    and ``HopSimulation`` (whose hull ``geometry.ConvexPolyhedron`` checks)."""
-    try:
-        return build(*args, **kwargs)
-    except ConfigError:
-        raise
-    except ValueError as exc:
-        subject, sep, allowed = str(exc).splitlines()[0].partition(": ")
-        if not sep:
-            raise
-        key, eq, shown = subject.partition(" = ")
-        raise ConfigError(key, _Shown(shown) if eq else NO_VALUE, allowed) from None
 
 
 def rover_from_config(cfg: dict[str, Any]) -> RoverModel:
@@ -118,10 +92,9 @@ def brake_from_config(cfg: dict[str, Any], t_start_s: float = 0.0) -> BrakeComma
 
 def terrain_from_config(cfg: dict[str, Any]) -> FlatTerrain | RockTerrain:
     shapes = tuple(name.strip() for name in cfg["terrain.shapes"].split(","))
-    return _as_config_error(make_terrain, cfg["terrain.preset"], cfg["terrain.seed"],
-                            size_m=cfg["terrain.size_m"], alpha=cfg["terrain.alpha"],
-                            embed_fraction=cfg["terrain.embed_fraction"], d_min_m=cfg["terrain.d_min_m"],
-                            d_max_m=cfg["terrain.d_max_m"], shapes=shapes)
+    return make_terrain(cfg["terrain.preset"], cfg["terrain.seed"], size_m=cfg["terrain.size_m"],
+                        alpha=cfg["terrain.alpha"], embed_fraction=cfg["terrain.embed_fraction"],
+                        d_min_m=cfg["terrain.d_min_m"], d_max_m=cfg["terrain.d_max_m"], shapes=shapes)
 
 
 @dataclass(frozen=True)
@@ -161,9 +134,9 @@ class Scenario:
         cfg = self.config
         x, y, yaw = cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"]
         if cfg["start.placement"] == "placed":
-            return _as_config_error(placed_state, self.simulation, x, y, yaw, cfg["start.clearance_m"])
-        if isinstance(self.simulation.terrain, RockTerrain):
-            return _as_config_error(settled_state, self.simulation, x, y, yaw)
+            return placed_state(self.simulation, x, y, yaw, cfg["start.clearance_m"])
+        if not self.simulation.terrain.is_flat:
+            return settled_state(self.simulation, x, y, yaw)
         return self.resting_state(x, y, yaw)
 
     def run(self, follow: str = "takeoff") -> HopResult:
@@ -177,14 +150,13 @@ def build(cfg: dict[str, Any]) -> Scenario:
     gravity = gravity_from_config(cfg)
     brake = brake_from_config(cfg)
     terrain = terrain_from_config(cfg)
-    integrator = _as_config_error(
-        IntegratorSettings, method=cfg["integrator.method"], rtol=cfg["integrator.rtol"],
+    integrator = IntegratorSettings(
+        method=cfg["integrator.method"], rtol=cfg["integrator.rtol"],
         atol_scale=cfg["integrator.atol_scale"], max_rhs_evaluations=cfg["integrator.max_rhs_evaluations"],
         max_step_s=cfg["integrator.max_step_s"] if cfg["integrator.max_step_s"] > 0 else math.inf)
-    hop = _as_config_error(HopSettings, max_time_s=cfg["hop.max_time_s"],
-                           settle_speed_m_s=cfg["hop.settle_speed_m_s"],
-                           settle_time_s=cfg["hop.settle_time_s"])
-    simulation = _as_config_error(HopSimulation, model, contact, terrain, gravity, integrator, hop)
+    hop = HopSettings(max_time_s=cfg["hop.max_time_s"], settle_speed_m_s=cfg["hop.settle_speed_m_s"],
+                      settle_time_s=cfg["hop.settle_time_s"])
+    simulation = HopSimulation(model, contact, terrain, gravity, integrator, hop)
     _check_start(cfg)
     return Scenario(config=cfg, simulation=simulation, brake=brake)
 

@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass
 
 from hop_sim import config
-from hop_sim.errors import ConfigError
 from hop_sim.control.planner import METHODS
+from hop_sim.errors import ConfigError
 
 CONTROLLER_DEFAULTS: dict[str, float | str] = {
     "beta_trial_rad_s2": 20.0,                              # the trial hop's brake deceleration

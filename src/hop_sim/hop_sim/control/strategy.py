@@ -36,13 +36,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hop_sim.model.flywheel import BrakeCommand
-from hop_sim.model.gravity import GravityModel
-from hop_sim.sim.hop import HopResult, HopSimulation
-
 from hop_sim.control import planner
 from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction, yaw_of
 from hop_sim.control.settings import Settings
+from hop_sim.model.flywheel import BrakeCommand
+from hop_sim.model.gravity import GravityModel
+from hop_sim.sim.hop import HopResult, HopSimulation
 
 METHODS = ("flat", "paper", "repeated", "shooting")
 

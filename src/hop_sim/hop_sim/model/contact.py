@@ -32,8 +32,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from hop_sim.config import DEFAULTS
 from hop_sim.errors import ConfigError
-from hop_sim.model.geometry import ContactElements
 from hop_sim.model.attitude import _rotation
+from hop_sim.model.geometry import ContactElements
 from hop_sim.model.overlap import ground_elements, place, rocks_elements
 from hop_sim.model.separation import candidates
 

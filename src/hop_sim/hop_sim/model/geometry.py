@@ -74,6 +74,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 # A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the contact
 # normal: its shadow along ``n`` has no area, so it bounds no column.
+from hop_sim.errors import HopError
 from hop_sim.model.overlap import VERTICAL_TOL, ground_elements, pair_elements, place
 
 __all__ = [
@@ -114,7 +115,7 @@ _UP = np.array([0.0, 0.0, 1.0])
 _EYE = np.eye(3)
 
 
-class GeometryError(ValueError):
+class GeometryError(HopError, ValueError):
     """A polyhedron, pose or plane that cannot be built or used as asked."""
 
 

@@ -30,6 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hop_sim.config import DEFAULTS
+from hop_sim.errors import ConfigError
+
 __all__ = ["DEFAULT_EMBED_FRACTION", "PRESETS", "SHAPES", "SPHERE_SUBDIVISIONS", "RockFieldSpec", "rock_sizes"]
 
 #: The paper's rock shapes; ``RockTerrain.kinds`` indexes this tuple.
@@ -41,7 +44,7 @@ SHAPES = ("sphere", "tetrahedron", "cube", "octahedron", "dodecahedron", "icosah
 SPHERE_SUBDIVISIONS = 1
 
 #: Fraction of a rock's height (its vertical extent after rotation) below the ground plane.
-DEFAULT_EMBED_FRACTION = 0.25
+DEFAULT_EMBED_FRACTION = DEFAULTS["terrain.embed_fraction"]
 
 #: Size bins (d_min_m, d_max_m) of the paper's six terrains; ``flat`` has no rocks.
 PRESETS: dict[str, tuple[float, float] | None] = {
@@ -78,8 +81,8 @@ class RockFieldSpec:
 
     d_min_m: float
     d_max_m: float
-    alpha: float = 1.0
-    size_m: float = 2.0
+    alpha: float = DEFAULTS["terrain.alpha"]
+    size_m: float = DEFAULTS["terrain.size_m"]
     embed_fraction: float = DEFAULT_EMBED_FRACTION
     shapes: tuple[str, ...] = SHAPES
     name: str = "rocks"
@@ -88,25 +91,26 @@ class RockFieldSpec:
         for key in ("d_min_m", "d_max_m", "alpha", "size_m"):
             value = getattr(self, key)
             if not (_is_number(value) and math.isfinite(value) and value > 0):
-                raise ValueError(f"terrain.{key} = {value!r}: must be a finite number > 0")
+                raise ConfigError(f"terrain.{key}", value, "must be a finite number > 0")
             object.__setattr__(self, key, float(value))
         if not self.d_min_m < self.d_max_m:
-            raise ValueError(f"terrain.d_min_m = {self.d_min_m!r}: must be less than "
-                             f"terrain.d_max_m = {self.d_max_m!r}")
+            raise ConfigError("terrain.d_min_m", self.d_min_m,
+                              f"must be less than terrain.d_max_m = {self.d_max_m!r}")
         f = self.embed_fraction
         if not (_is_number(f) and 0.0 <= f < 1.0):
-            raise ValueError(f"terrain.embed_fraction = {f!r}: must be a number in [0, 1)")
+            raise ConfigError("terrain.embed_fraction", f, "must be a number in [0, 1)")
         object.__setattr__(self, "embed_fraction", float(f))
         shapes = (self.shapes,) if isinstance(self.shapes, str) else tuple(self.shapes)
         unknown = [s for s in shapes if s not in SHAPES]
         if not shapes or unknown:
             what = f"unknown shape {unknown[0]!r}" if unknown else "no shape given"
-            raise ValueError(f"terrain.shapes = {','.join(map(str, shapes))!r}: {what} "
-                             f"(available: {', '.join(SHAPES)})")
+            raise ConfigError("terrain.shapes", ",".join(map(str, shapes)),
+                              f"{what} (available: {', '.join(SHAPES)})")
         object.__setattr__(self, "shapes", shapes)
         if not 1 <= self.count <= _MAX_ROCKS:
-            raise ValueError(f"terrain.size_m = {self.size_m!r}: gives {self.count} rocks of "
-                             f"{self.d_min_m:g}-{self.d_max_m:g} m (eq. 19); must give 1 to {_MAX_ROCKS}")
+            raise ConfigError("terrain.size_m", self.size_m,
+                              f"gives {self.count} rocks of {self.d_min_m:g}-{self.d_max_m:g} m (eq. 19); "
+                              f"must give 1 to {_MAX_ROCKS}")
 
     @property
     def d_mid_m(self) -> float:
@@ -120,7 +124,7 @@ class RockFieldSpec:
 
 
 def rock_sizes(rng: np.random.Generator, count: int, d_min_m: float, d_max_m: float,
-               alpha: float = 1.0) -> NDArray[np.float64]:
+               alpha: float = DEFAULTS["terrain.alpha"]) -> NDArray[np.float64]:
     """``count`` rock sizes (m) from the truncated power law, eq. 18.
 
     ``d = d_min / (1 - eps gamma)^(1/alpha)``, ``eps = 1 - (d_min / d_max)^alpha``,

@@ -63,6 +63,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from hop_sim.config import DEFAULTS
+from hop_sim.errors import ConfigError
 from hop_sim.model.contact import ContactParams, terrain_wrench
 from hop_sim.model.geometry import GROUND_SLIVER_TOL, ContactElements, ConvexPolyhedron, ground_contact_elements
 from hop_sim.model.overlap import overlap_vertices, rocks_elements
@@ -205,7 +207,7 @@ class RockTerrain:
 
     def __init__(self, spec: RockFieldSpec, seed: int = 0) -> None:
         if not (isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0):
-            raise ValueError(f"terrain.seed = {seed!r}: must be an integer >= 0")
+            raise ConfigError("terrain.seed", seed, "must be an integer >= 0")
         self.spec = spec
         self.seed = int(seed)
         self.name = spec.name
@@ -433,17 +435,18 @@ class RockTerrain:
         return topo
 
 
-def make_terrain(preset: str, seed: int = 0, *, size_m: float = 2.0, alpha: float = 1.0,
-                 embed_fraction: float = DEFAULT_EMBED_FRACTION, d_min_m: float = 0.0,
-                 d_max_m: float = 0.0, shapes: tuple[str, ...] = SHAPES) -> FlatTerrain | RockTerrain:
+def make_terrain(preset: str, seed: int = DEFAULTS["terrain.seed"], *, size_m: float = DEFAULTS["terrain.size_m"],
+                 alpha: float = DEFAULTS["terrain.alpha"],
+                 embed_fraction: float = DEFAULT_EMBED_FRACTION, d_min_m: float = DEFAULTS["terrain.d_min_m"],
+                 d_max_m: float = DEFAULTS["terrain.d_max_m"], shapes: tuple[str, ...] = SHAPES) -> FlatTerrain | RockTerrain:
     """The terrain named ``preset`` (a key of ``PRESETS``), rocks drawn with ``seed``.
 
     The other arguments are the config keys ``terrain.<name>`` and apply to rock presets;
-    ``d_min_m`` / ``d_max_m`` of 0 take the preset's bin. Bad values raise ``ValueError``
+    ``d_min_m`` / ``d_max_m`` of 0 take the preset's bin. Bad values raise ``ConfigError``
     naming the key.
     """
     if preset not in PRESETS:
-        raise ValueError(f"terrain.preset = {preset!r}: unknown preset (available: {', '.join(PRESETS)})")
+        raise ConfigError("terrain.preset", preset, f"unknown preset (available: {', '.join(PRESETS)})")
     bin_m = PRESETS[preset]
     if bin_m is None:
         return FlatTerrain()

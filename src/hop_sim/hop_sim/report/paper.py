@@ -17,8 +17,18 @@ import numpy as np
 
 from hop_sim.report.figures import figure, rel, save
 from hop_sim.report.part import PartReport, rock_size_cm, terrain_label
-from hop_sim.report.stats import (TUKEY_K, Anova, GroupStats, anova_from_summary, arccot_deg, group_stats,
-                                  one_way_anova, proportional_fit, spearman, strictly_monotonic)
+from hop_sim.report.stats import (
+    TUKEY_K,
+    Anova,
+    GroupStats,
+    anova_from_summary,
+    arccot_deg,
+    group_stats,
+    one_way_anova,
+    proportional_fit,
+    spearman,
+    strictly_monotonic,
+)
 
 #: A take-off angle "follows arccot(mu)" within this (deg).
 ANGLE_TOL_DEG = 2.0

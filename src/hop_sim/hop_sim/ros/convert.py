@@ -7,11 +7,10 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Quaternion, Vector3
+from hop_msgs.msg import BrakeCommand as BrakeCommandMsg
+from hop_msgs.msg import ContactArray, ContactElement, RoverState, TakeoffEvent, TouchdownEvent
 from nav_msgs.msg import Odometry
 from visualization_msgs.msg import Marker, MarkerArray
-
-from hop_msgs.msg import (BrakeCommand as BrakeCommandMsg, ContactArray, ContactElement, RoverState,
-                          TakeoffEvent, TouchdownEvent)
 
 from hop_sim.model.attitude import rotation_matrix
 from hop_sim.model.flywheel import BrakeCommand

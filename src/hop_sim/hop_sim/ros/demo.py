@@ -85,9 +85,8 @@ class _Process:
 
 def _plan_hop(target_m: float, heading_rad: float, timeout_s: float) -> dict:
     import rclpy
-    from rclpy.node import Node
-
     from hop_msgs.srv import PlanHop
+    from rclpy.node import Node
 
     context = rclpy.Context()
     rclpy.init(context=context)

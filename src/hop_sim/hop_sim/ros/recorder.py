@@ -16,8 +16,8 @@ import importlib
 import os
 import pathlib
 import signal
-import threading
 import sys
+import threading
 import time
 from collections.abc import Sequence
 
@@ -199,9 +199,7 @@ def record(out: str | os.PathLike, topics: Sequence[str] | None = None,
     recording = McapRecording(out)
     default_to_localhost()
     import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     recorder = None

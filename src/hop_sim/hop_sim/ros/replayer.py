@@ -30,8 +30,7 @@ from mcap.well_known import MessageEncoding
 
 from hop_sim.bag.errors import RecordingError, ReplayError
 from hop_sim.bag.qos import parse_offers, policy_name
-from hop_sim.bag.reader import (RecordingFile, RecordingSummary, format_summary, select_topics,
-                                summarize)
+from hop_sim.bag.reader import RecordingFile, RecordingSummary, format_summary, select_topics, summarize
 from hop_sim.ros.recorder import message_class
 
 MIN_REPLAY_DEPTH = 10

@@ -31,17 +31,16 @@ import threading
 import time
 
 import numpy as np
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.node import Node
-from rcl_interfaces.msg import ParameterDescriptor
-from nav_msgs.msg import Odometry
-from rosgraph_msgs.msg import Clock
-from visualization_msgs.msg import Marker, MarkerArray
-
 from hop_msgs.action import ExecuteHop
 from hop_msgs.msg import ContactArray, RoverState, TakeoffEvent, TouchdownEvent
 from hop_msgs.srv import PlaceRover
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from visualization_msgs.msg import Marker, MarkerArray
 
 from hop_sim import config, scenario
 from hop_sim.ros import convert as ros_convert

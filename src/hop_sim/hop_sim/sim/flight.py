@@ -22,7 +22,7 @@ Check: with A = exp(t [a]x), B = exp(-t [n]x), R = R0 A B gives
 ``R^T R' = B^T [a]x B - [n]x = [B^T a - n]x``, and for ``a = w0 + n``,
 ``B^T a - n = exp(t [n]x) w0 + n - n = w(t)``. The angular momentum
 ``R (I0 w + h_f) = I0 R0 A B B^T (w0 + n) = I0 R0 (w0 + n)`` is constant, as it must be. This
-is the same model, solved exactly: not an approximation of it. ``tests/test_flight.py``
+is the same model, solved exactly: not an approximation of it. ``tests/sim/test_flight.py``
 checks it against DOP853 at rtol 1e-13.
 
 In the paper's hop the braked y pair still spins at ~518 rad/s relative to the shell, so
@@ -46,7 +46,7 @@ attitude in the spinning frame (what ``y[6:10]`` holds) is
 Check against ``dynamics.rhs``: with ``E = exp(-tau [Omega]x)`` and ``R = E R_i``,
 ``R^T R' = -R_i^T [Omega]x R_i + R_i^T R_i' = [w - R_i^T Omega]x``, and ``R^T Omega =
 R_i^T E^T Omega = R_i^T Omega``: that is ``[omega_rel]x``, ``omega_rel = omega - R^T Omega``,
-the rate ``dynamics.rhs`` turns the quaternion with. ``tests/test_flight.py`` checks it in
+the rate ``dynamics.rhs`` turns the quaternion with. ``tests/sim/test_flight.py`` checks it in
 Ryugu's field against DOP853 at rtol 1e-13.
 
 The centre of mass has no closed form: its 6-D equation (``ballistic._rhs``, eq. 1 without
@@ -102,11 +102,12 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
+from hop_sim.errors import HopError
 from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
-from hop_sim.sim.ballistic import _rhs as _com_rhs
-from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, wheel_momentum
 from hop_sim.model.gravity import GravityModel, PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
+from hop_sim.sim.ballistic import _rhs as _com_rhs
+from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, wheel_momentum
 
 __all__ = ["FLOOR_RADII", "FlightUnresolved", "FreeFlight", "PointMassFlight"]
 
@@ -115,7 +116,7 @@ _ISOTROPY_RTOL = 1e-12
 
 # Point-mass flights: the centre of mass' integration (DOP853) and the horizon (see
 # PointMassFlight.reach). DOP853's own error over a 300 s Ryugu flight at these tolerances
-# is ~1e-11 m (tests/test_flight.py).
+# is ~1e-11 m (tests/sim/test_flight.py).
 _COM_RTOL = 1e-12
 _COM_ATOL = np.array([1e-14] * 3 + [1e-16] * 3)
 _COM_MAX_SPAN_S = 1e9
@@ -127,7 +128,7 @@ FLOOR_RADII = 2.0
 the whole hull under it (``PointMassFlight.reach``)."""
 
 
-class FlightUnresolved(RuntimeError):
+class FlightUnresolved(HopError, RuntimeError):
     """The closed-form event search cannot settle this flight: leave it to the integrator."""
 
 

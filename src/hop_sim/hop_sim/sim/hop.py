@@ -20,7 +20,7 @@ event search gives up) and with ``IntegratorSettings.analytic_flight`` off, the 
 integrated like the rest of the hop; ``HopResult.rhs_evaluations`` does not count the centre
 of mass' own evaluations. Both paths stop at the same events and agree to the integrator's error;
 a whole hop's bounces amplify that error, so their rest positions differ
-(``tests/test_flight.py``).
+(``tests/sim/test_flight.py``).
 
 Take-off is the instant contact ends for good: a contact end after which the centre of mass
 reaches its apex without touching the terrain again. Each contact end that is followed by a
@@ -49,18 +49,18 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from hop_sim.errors import SimulationError
+from hop_sim.config import DEFAULTS
+from hop_sim.errors import ConfigError, SimulationError
 from hop_sim.model.attitude import rotation_matrix
 from hop_sim.model.contact import ContactParams, contact_wrench
-from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
-from hop_sim.config import DEFAULTS
-from hop_sim.sim.flight import FlightUnresolved, FreeFlight
-from hop_sim.sim.flight_events import apex_time, clearance_time, first_contact, sample_times
 from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.geometry import ConvexPolyhedron
 from hop_sim.model.gravity import GravityModel
 from hop_sim.model.rover import RoverModel
 from hop_sim.model.terrain import Terrain
+from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
+from hop_sim.sim.flight import FlightUnresolved, FreeFlight
+from hop_sim.sim.flight_events import apex_time, clearance_time, first_contact, sample_times
 
 _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
 
@@ -80,17 +80,17 @@ class IntegratorSettings:
 
     def __post_init__(self) -> None:
         if not isinstance(self.analytic_flight, bool):
-            raise ValueError(f"integrator.analytic_flight = {self.analytic_flight!r}: must be true or false")
+            raise ConfigError("integrator.analytic_flight", self.analytic_flight, "must be true or false")
         if not self.max_rhs_evaluations >= 1:
-            raise ValueError(f"integrator.max_rhs_evaluations = {self.max_rhs_evaluations!r}: must be >= 1")
+            raise ConfigError("integrator.max_rhs_evaluations", self.max_rhs_evaluations, "must be >= 1")
         if self.method not in ("LSODA", "BDF", "Radau"):
-            raise ValueError(f"integrator.method = {self.method!r}: must be LSODA, BDF or Radau (stiff solvers)")
+            raise ConfigError("integrator.method", self.method, "must be LSODA, BDF or Radau (stiff solvers)")
         if not (math.isfinite(self.rtol) and 1e-14 <= self.rtol <= 1e-3):
-            raise ValueError(f"integrator.rtol = {self.rtol!r}: must be in [1e-14, 1e-3]")
+            raise ConfigError("integrator.rtol", self.rtol, "must be in [1e-14, 1e-3]")
         if not (math.isfinite(self.atol_scale) and self.atol_scale > 0):
-            raise ValueError(f"integrator.atol_scale = {self.atol_scale!r}: must be > 0")
+            raise ConfigError("integrator.atol_scale", self.atol_scale, "must be > 0")
         if not self.max_step_s > 0:
-            raise ValueError(f"integrator.max_step_s = {self.max_step_s!r}: must be > 0")
+            raise ConfigError("integrator.max_step_s", self.max_step_s, "must be > 0")
 
 
 @dataclass(frozen=True)
@@ -105,7 +105,7 @@ class HopSettings:
         for key in ("max_time_s", "settle_speed_m_s", "settle_time_s"):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"hop.{key} = {value!r}: must be a finite number > 0")
+                raise ConfigError(f"hop.{key}", value, "must be a finite number > 0")
 
 
 @dataclass(frozen=True)

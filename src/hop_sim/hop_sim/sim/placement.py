@@ -19,6 +19,7 @@ from scipy.optimize import brentq, root
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
+from hop_sim.errors import ConfigError
 from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
@@ -84,7 +85,7 @@ def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0
     tangential load is below ``mu`` times the normal load); the regularised friction of
     eq. 11 does not hold it quite still but lets it creep at ``v_eps F_t / (2 mu F_n)``.
 
-    Raises ``ValueError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` for a
+    Raises ``ConfigError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` for a
     position off the terrain (the hull must fit on the plane) or a non-finite value, and
     ``hop.SimulationError`` if the dynamic settle is not at rest after ``max_time_s``.
     """
@@ -112,23 +113,23 @@ def placed_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.
     rover would bounce on the elastic layer at nanometres with next to no damping, eq. 9,
     and the integrator would chatter between contact start and end.)
 
-    Raises ``ValueError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` /
+    Raises ``ConfigError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` /
     ``start.clearance_m`` for a position off the terrain (the hull must fit on the plane) or a
     non-finite value."""
     terrain = sim.terrain
     radius = sim.hull_radius_m
     if not (_is_number(clearance_m) and math.isfinite(clearance_m) and clearance_m >= 0.0):
-        raise ValueError(f"start.clearance_m = {clearance_m!r}: must be a finite number >= 0")
+        raise ConfigError("start.clearance_m", clearance_m, "must be a finite number >= 0")
     for key, value in (("start.x_m", x_m), ("start.y_m", y_m), ("start.yaw_rad", yaw_rad)):
         if not (_is_number(value) and math.isfinite(value)):
-            raise ValueError(f"{key} = {value!r}: must be a finite number")
+            raise ConfigError(key, value, "must be a finite number")
     size = terrain.size_m
     if size is not None:
         limit = 0.5 * size - radius
         for key, value in (("start.x_m", x_m), ("start.y_m", y_m)):
             if abs(value) > limit:
-                raise ValueError(f"{key} = {value!r}: off the terrain; the rover (hull radius "
-                                 f"{radius:.3f} m) fits on the {size:g} m plane for |{key}| <= {limit:.3f}")
+                raise ConfigError(key, value, f"off the terrain; the rover (hull radius {radius:.3f} m) "
+                                              f"fits on the {size:g} m plane for |{key}| <= {limit:.3f}")
     q = quat_from_rotvec([0.0, 0.0, yaw_rad])
     low = float((sim.model.hull_vertices @ rotation_matrix(q).T)[:, 2].min())
     state = np.zeros(STATE_SIZE)

@@ -23,6 +23,7 @@ from hop_sim.study.runner import Outcome, run_study
 from hop_sim.study.spec import Study, load_study
 from hop_sim.study.store import ResultStore, export_control_csv, export_csv, load_rows, prepare_output
 
+
 class Interrupted(Exception):
     """The run phase ended on Ctrl-C or SIGTERM; ``done`` of the study's runs are in ``results``."""
 

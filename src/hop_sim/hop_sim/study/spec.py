@@ -98,6 +98,8 @@ import yaml
 
 from hop_sim import config, scenario
 from hop_sim.control import strategy
+from hop_sim.control.settings import CONTROLLER_DEFAULTS
+from hop_sim.errors import HopError
 from hop_sim.model.rockfield import PRESETS, RockFieldSpec
 from hop_sim.report.analyze import ANALYSES
 
@@ -115,7 +117,7 @@ _TERRAIN_KEYS = ("terrain.preset", "terrain.seed")
 _POSITION_CONFIG_KEYS = ("start.x_m", "start.y_m")
 
 
-class StudyError(ValueError):
+class StudyError(HopError, ValueError):
     """A bad study file or output folder; the message is one line."""
 
 
@@ -150,8 +152,8 @@ class Control:
     headings_rad: tuple[float, ...] | None = None   # None: random, one per position
     heading_seed: int = 0
     follow: str = "touchdown"
-    beta_trial_rad_s2: float = 20.0
-    beta_max_rad_s2: float = 1000.0
+    beta_trial_rad_s2: float = CONTROLLER_DEFAULTS["beta_trial_rad_s2"]
+    beta_max_rad_s2: float = CONTROLLER_DEFAULTS["beta_max_rad_s2"]
     g_m_s2: float = 0.0
 
     def headings(self, terrain_seed: int, preset: str, position: int) -> tuple[float, ...]:

@@ -21,7 +21,7 @@ import numpy as np
 
 from hop_sim import scenario
 from hop_sim.control import strategy
-from hop_sim.model.terrain import FlatTerrain
+from hop_sim.control.settings import Settings
 from hop_sim.sim.hop import HopSimulation
 from hop_sim.sim.placement import settled_state
 from hop_sim.study.spec import Run
@@ -59,7 +59,7 @@ def _scenario(cfg: dict[str, Any]) -> scenario.Scenario:
 
 def _start(built: scenario.Scenario) -> np.ndarray:
     cfg = built.config
-    if isinstance(built.simulation.terrain, FlatTerrain) or cfg["start.placement"] != "settled":
+    if built.simulation.terrain.is_flat or cfg["start.placement"] != "settled":
         return built.start_state()
     key = json.dumps({k: v for k, v in cfg.items() if not k.startswith("brake.")}, sort_keys=True)
     state = _cached(_SETTLED, key, _MAX_SETTLED, lambda: settled_state(
@@ -134,9 +134,9 @@ def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
         settle_s = time.perf_counter() - t0
         sim = built.simulation
         g = control["g_m_s2"] or float(np.linalg.norm(sim.gravity.acceleration(state[0:3])))
-        settings = strategy.Settings(g_m_s2=g, omega_f0_rad_s=abs(cfg["brake.omega_f0_rad_s"]), t_c_s=cfg["brake.t_c_s"],
-                                     beta_trial_rad_s2=control["beta_trial_rad_s2"],
-                                     beta_max_rad_s2=control["beta_max_rad_s2"], follow=control["follow"])
+        settings = Settings(g_m_s2=g, omega_f0_rad_s=abs(cfg["brake.omega_f0_rad_s"]), t_c_s=cfg["brake.t_c_s"],
+                            beta_trial_rad_s2=control["beta_trial_rad_s2"],
+                            beta_max_rad_s2=control["beta_max_rad_s2"], follow=control["follow"])
         pair, sign, heading = strategy.direction(control["heading_rad"], state)
         flat = _flat_calibration(cfg, pair, sign, settings) if "flat" in methods else None
         trial, outcomes = strategy.play(sim, state, control["heading_rad"], targets, methods, settings, flat)

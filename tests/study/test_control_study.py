@@ -12,7 +12,7 @@ from hop_sim.control import strategy
 from hop_sim.study import runner, store, tasks
 from hop_sim.study.spec import StudyError, load_study
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 STUDIES = ROOT / "config" / "studies"
 TAKEOFF_YAML = ROOT / "config" / "takeoff.yaml"
 

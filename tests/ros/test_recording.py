@@ -1,7 +1,7 @@
 """MCAP recording and replay: real DDS between separate processes, files read back with the
 standard readers (rosbags and mcap-ros2-support), not the project's own.
 
-The peer (tests/peers/recording_peer.py) streams RoverState + /clock at 50 Hz with simulation
+The peer (tests/ros/peers/recording_peer.py) streams RoverState + /clock at 50 Hz with simulation
 time k * 20 ms and pose.position.x = k, after a latched TakeoffEvent.
 """
 
@@ -18,12 +18,11 @@ import time
 
 import pytest
 import yaml
+from conftest import INSTALL
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
-
-from conftest import INSTALL
 
 PEER = pathlib.Path(__file__).parent / "peers" / "recording_peer.py"
 RECORDER = INSTALL / "hop_sim" / "lib" / "hop_sim" / "recorder"
@@ -222,14 +221,14 @@ def _write_replay_fixture(path: pathlib.Path, count: int, spacing_ns: int,
                           chunk_size: int = 256 * 1024) -> None:
     """A recording written by the project's MCAP writer: a latched take-off at log time 0,
     then `count` states + /clock at `spacing_ns` of simulation time."""
+    from hop_msgs.msg import RoverState, TakeoffEvent
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
 
-    from hop_msgs.msg import RoverState, TakeoffEvent
     from hop_sim.bag.definitions import message_definition
     from hop_sim.bag.qos import offered_qos
     from hop_sim.bag.writer import McapRecording
-    from rosgraph_msgs.msg import Clock
 
     latched = offered_qos(QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                                      durability=DurabilityPolicy.TRANSIENT_LOCAL))
@@ -345,9 +344,9 @@ def test_log_time_is_simulation_time_when_clock_is_published_and_receive_time_wi
 
 
 def test_a_copy_taken_after_a_flush_is_a_valid_mcap_holding_every_flushed_message(tmp_path):
+    from hop_msgs.msg import TakeoffEvent
     from rclpy.serialization import serialize_message
 
-    from hop_msgs.msg import TakeoffEvent
     from hop_sim.bag.definitions import message_definition
     from hop_sim.bag.writer import McapRecording
 

@@ -7,7 +7,12 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from hop_sim.model.contact import ContactParams, contact_wrench
-from hop_sim.model.geometry import ContactElements, ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
+from hop_sim.model.geometry import (
+    ContactElements,
+    ConvexPolyhedron,
+    ground_contact_elements,
+    polyhedron_contact_elements,
+)
 
 EDGE = 0.2
 CUBE = ConvexPolyhedron.cube(EDGE)

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from hop_sim.control.planner import PlanError, calibrate, plan_hop, plan_hop_shooting, takeoff_velocity
 from hop_sim import config, scenario
+from hop_sim.control.planner import PlanError, calibrate, plan_hop, plan_hop_shooting, takeoff_velocity
+from hop_sim.model.gravity import BODIES, UniformGravity
+from hop_sim.model.rover import RoverModel
 from hop_sim.sim.ballistic import effective_acceleration, fly
 from hop_sim.sim.dynamics import STATE_SIZE, jacobi_integral, rhs
-from hop_sim.model.gravity import BODIES, PointMassGravity, UniformGravity
-from hop_sim.model.rover import RoverModel
 
 G = 1.0e-4
 OMEGA_F0 = 5000.0 * 2.0 * math.pi / 60.0

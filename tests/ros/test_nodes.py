@@ -8,7 +8,6 @@ import pathlib
 import time
 
 import pytest
-
 from conftest import INSTALL
 
 SIMULATOR = str(INSTALL / "hop_sim" / "lib" / "hop_sim" / "simulator")

@@ -7,10 +7,18 @@ import numpy as np
 import pytest
 
 from hop_sim import config, scenario
-from hop_sim.errors import ConfigError
 from hop_sim.control import strategy
-from hop_sim.control.planner import PlanError, calibrate, choose_direction, plan_hop, plan_hop_shooting, wrap_angle, yaw_of
+from hop_sim.control.planner import (
+    PlanError,
+    calibrate,
+    choose_direction,
+    plan_hop,
+    plan_hop_shooting,
+    wrap_angle,
+    yaw_of,
+)
 from hop_sim.control.settings import CONTROLLER_DEFAULTS, Settings
+from hop_sim.errors import ConfigError
 from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 
 G = 1.0e-4

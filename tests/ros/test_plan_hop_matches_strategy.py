@@ -14,8 +14,8 @@ import pathlib
 import time
 
 import pytest
-
 from conftest import INSTALL
+
 from hop_sim import config, scenario
 from hop_sim.control import strategy
 from hop_sim.control.settings import Settings

@@ -18,11 +18,10 @@ import sys
 import time
 
 import rclpy
+from hop_msgs.msg import RoverState, TakeoffEvent, TouchdownEvent
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-
-from hop_msgs.msg import RoverState, TakeoffEvent, TouchdownEvent
 from rosgraph_msgs.msg import Clock
 
 EVENT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,

@@ -7,7 +7,6 @@ import pathlib
 import subprocess
 
 import pytest
-
 from conftest import INSTALL
 
 PEER = pathlib.Path(__file__).parent / "peers" / "hop_msgs_peer.py"

@@ -6,8 +6,8 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from conftest import INSTALL
+
 from hop_sim import config, scenario
 from hop_sim.sim.dynamics import STATE_SIZE
 

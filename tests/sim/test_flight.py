@@ -9,14 +9,21 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from hop_sim import config, scenario
-from hop_sim.sim.dynamics import STATE_SIZE, angular_momentum_world, rhs
-from hop_sim.sim.flight import FlightUnresolved, FreeFlight, PointMassFlight
-from hop_sim.sim.flight_events import CONTACT_TOL_M, MAX_GAP_EVALUATIONS, FlightGrazes, apex_time, clearance_time, first_contact
 from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
-from hop_sim.sim.hop import HopSimulation
 from hop_sim.model.terrain import make_terrain
+from hop_sim.sim.dynamics import STATE_SIZE, angular_momentum_world, rhs
+from hop_sim.sim.flight import FlightUnresolved, FreeFlight, PointMassFlight
+from hop_sim.sim.flight_events import (
+    CONTACT_TOL_M,
+    MAX_GAP_EVALUATIONS,
+    FlightGrazes,
+    apex_time,
+    clearance_time,
+    first_contact,
+)
+from hop_sim.sim.hop import HopSimulation
 
 T0_S, FLIGHT_S = 1.0, 100.0
 RYUGU_EQUATOR = ["gravity.model=point_mass", "gravity.body=ryugu", "gravity.latitude_deg=0"]

@@ -9,10 +9,10 @@ from scipy.spatial.transform import Rotation
 
 from hop_sim.errors import ConfigError
 from hop_sim.model.attitude import normalize, quat_derivative, quat_from_rotvec, rotation_matrix
-from hop_sim.sim.dynamics import angular_momentum_world, energy, jacobi_integral, rhs
 from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
+from hop_sim.sim.dynamics import angular_momentum_world, energy, jacobi_integral, rhs
 
 RTOL = 1e-10
 ATOL = 1e-12

@@ -13,7 +13,13 @@ from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, HalfspaceIntersection
 from scipy.spatial.transform import Rotation
 
-from hop_sim.model.geometry import ContactElements, ConvexPolyhedron, GeometryError, ground_contact_elements, polyhedron_contact_elements
+from hop_sim.model.geometry import (
+    ContactElements,
+    ConvexPolyhedron,
+    GeometryError,
+    ground_contact_elements,
+    polyhedron_contact_elements,
+)
 
 EDGE = 0.2
 CUBE = ConvexPolyhedron.cube(EDGE)

@@ -20,12 +20,19 @@ from hop_sim import cli, config, scenario
 from hop_sim.report.analyze import analyze
 from hop_sim.report.paper import PAPER_TABLE2
 from hop_sim.report.part import rock_size_cm, terrain_label
-from hop_sim.report.stats import (anova_from_summary, group_stats, one_way_anova, proportional_fit, spearman,
-                                  strictly_monotonic, tukey_fences)
+from hop_sim.report.stats import (
+    anova_from_summary,
+    group_stats,
+    one_way_anova,
+    proportional_fit,
+    spearman,
+    strictly_monotonic,
+    tukey_fences,
+)
 from hop_sim.study import runner, store
 from hop_sim.study.spec import Study, load_study
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 STUDIES = ROOT / "config" / "studies"
 HOP = ROOT / "ros2_ws" / "install" / "hop_sim" / "lib" / "hop_sim" / "hop"
 TAKEOFF_YAML = ROOT / "config" / "takeoff.yaml"
