@@ -1,7 +1,7 @@
 # The control study (issue 7, SPEC §6): does the trial-hop strategy land where it aims?
 # Each run: a start (settled at rest), a heading, a target and a method; per start and heading
 # the trial hop at beta_trial = 20 rad/s^2 calibrates k and theta_h (eq. 30), each method plans
-# beta, and every real hop starts from the same settled state (hop_control.strategy).
+# beta, and every real hop starts from the same settled state (hop_sim.control.strategy).
 # Methods: flat (no trial hop: k, theta_h from flat ground), paper (eqs. 30-31), repeated
 # (k, theta_h again from the real hop's own take-off, a second hop), shooting (the integrated
 # ballistic flight; equal to eq. 31 in uniform gravity, so only on the rotating body).

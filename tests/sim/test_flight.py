@@ -57,7 +57,7 @@ def _tumbling(sim: HopSimulation, vz_m_s: float, flight_s: float, samples: int):
         return sim.gap(y)
     gap.direction = -1.0
 
-    def rising(_t, y, *_):  # along the local vertical, as simulate.up_direction
+    def rising(_t, y, *_):  # along the local vertical, as hop.up_direction
         return -float(y[3:6] @ sim.gravity.acceleration(y[0:3]))
     rising.direction = -1.0
 

@@ -52,7 +52,7 @@ DEFAULTS: dict[str, Any] = {
     "brake.omega_f0_rad_s": 5000.0 * RPM,  # 5000 rpm
     "brake.beta_rad_s2": 104.72,
     "brake.t_c_s": 0.05,
-    "terrain.preset": "flat",              # flat, rocks_1_2cm, ..., rocks_11_12cm (terrain.PRESETS)
+    "terrain.preset": "flat",              # flat, rocks_1_2cm, ..., rocks_11_12cm (rockfield.PRESETS)
     "terrain.seed": 0,                     # seeds the rock field: same seed, same rocks
     "terrain.size_m": 2.0,                 # side of the square rock field, centred on the origin
     "terrain.alpha": 1.0,                  # exponent of the rock-size power law (eq. 18)

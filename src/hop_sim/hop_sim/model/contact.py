@@ -186,7 +186,7 @@ def terrain_wrench(y, spin, bV, bF, bC, bN, bO, sliver_tol, rocks, half, cell, n
     ground and, with ``rocks``, from the
     rock field (its grid and per-rock arrays, and the built rocks packed as
     ``overlap.rocks_elements`` reads them): the hull placed, the rocks it may overlap
-    (``overlap.candidates``), their elements and the ground's, and eqs. 8-14, in one compiled
+    (``separation.candidates``), their elements and the ground's, and eqs. 8-14, in one compiled
     call; summed as ``contact_wrench`` sums the ground's elements followed by the rocks'.
 
     Returns ``(force, moment, missing)``: ``missing`` lists the candidate rocks not built yet

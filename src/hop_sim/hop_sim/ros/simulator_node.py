@@ -43,7 +43,7 @@ from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
 from hop_sim import config, scenario
-from hop_sim.ros import convert as ros_convert
+from hop_sim.ros import convert
 from hop_sim.ros import names
 from hop_sim.ros.node import reject_unknown_parameters, run_node
 from hop_sim.sim.hop import HopResult, HopSimulation
@@ -119,7 +119,7 @@ class SimulatorNode(Node):
         # While idle, simulation time stands still; /clock repeats it so nodes and recorders
         # that start later learn the current time.
         self.create_timer(0.5, self._idle_clock, callback_group=hop_group)
-        self.pub_terrain.publish(ros_convert.terrain_markers(self.simulation.terrain))
+        self.pub_terrain.publish(convert.terrain_markers(self.simulation.terrain))
         self._publish_state(self.t, self.y, RoverState.PHASE_RESTING)
         self.get_logger().info(
             f"simulator ready: terrain {self.cfg['terrain.preset']}, mu {self.cfg['contact.friction_mu']}, "
@@ -129,12 +129,12 @@ class SimulatorNode(Node):
     def _publish_state(self, t: float, y: np.ndarray, phase: int, element_count: int | None = None) -> RoverState:
         if element_count is None:
             element_count = len(self.simulation.contact_state(y)[0])
-        self.pub_clock.publish(Clock(clock=ros_convert.stamp(t)))
-        state = ros_convert.rover_state(t, y, self.wheels, element_count, phase,
+        self.pub_clock.publish(Clock(clock=convert.stamp(t)))
+        state = convert.rover_state(t, y, self.wheels, element_count, phase,
                                         self.simulation.gravity.spin_rad_s)
         self.pub_state.publish(state)
-        self.pub_odom.publish(ros_convert.odometry(state))
-        self.pub_marker.publish(ros_convert.hull_marker(t, y, self.simulation.hull))
+        self.pub_odom.publish(convert.odometry(state))
+        self.pub_marker.publish(convert.hull_marker(t, y, self.simulation.hull))
         return state
 
     def _stream(self, result: HopResult, brake, goal_handle) -> None:
@@ -145,14 +145,14 @@ class SimulatorNode(Node):
         events = []
         if result.takeoff is not None:
             events.append((brake.t_start_s + result.takeoff.time_s, lambda: self.pub_takeoff.publish(
-                ros_convert.takeoff_event(self.hop_id, brake, result.takeoff))))
+                convert.takeoff_event(self.hop_id, brake, result.takeoff))))
         if result.touchdown is not None:
             events.append((brake.t_start_s + result.touchdown.time_s, lambda: self.pub_touchdown.publish(
-                ros_convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_TOUCHDOWN, brake,
+                convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_TOUCHDOWN, brake,
                                             result.touchdown, result.takeoff, 1))))
         if result.settled is not None:
             events.append((brake.t_start_s + result.settled.time_s, lambda: self.pub_touchdown.publish(
-                ros_convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_SETTLED, brake,
+                convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_SETTLED, brake,
                                             result.settled, result.takeoff, result.bounces))))
         takeoff_t = brake.t_start_s + result.takeoff.time_s if result.takeoff is not None else np.inf
         rtf = self.rates["real_time_factor"]
@@ -175,11 +175,11 @@ class SimulatorNode(Node):
                 phase = RoverState.PHASE_SETTLED
             self._publish_state(t, y, phase, len(elements))
             if in_contact or was_in_contact:
-                self.pub_contacts.publish(ros_convert.contact_array(t, elements, force, moment, fn, ft))
+                self.pub_contacts.publish(convert.contact_array(t, elements, force, moment, fn, ft))
             was_in_contact = in_contact
             while events and events[0][0] <= t:
                 events.pop(0)[1]()
-            feedback = ExecuteHop.Feedback(phase=phase, sim_time=float(t), position=ros_convert.point(y[0:3]),
+            feedback = ExecuteHop.Feedback(phase=phase, sim_time=float(t), position=convert.point(y[0:3]),
                                            speed=float(np.linalg.norm(y[3:6])),
                                            contact_element_count=len(elements))
             goal_handle.publish_feedback(feedback)
@@ -189,7 +189,7 @@ class SimulatorNode(Node):
 
     def _idle_clock(self) -> None:
         if not self._busy.locked():
-            self.pub_clock.publish(Clock(clock=ros_convert.stamp(self.t)))
+            self.pub_clock.publish(Clock(clock=convert.stamp(self.t)))
 
     # --- services and actions --------------------------------------------------------------
     def _hop_simulation(self, max_sim_time: float) -> HopSimulation:
@@ -215,7 +215,7 @@ class SimulatorNode(Node):
             return response
         try:
             try:
-                brake = ros_convert.brake_command(goal.command, t_start_s=self.t)
+                brake = convert.brake_command(goal.command, t_start_s=self.t)
             except ValueError as exc:
                 goal_handle.abort()
                 response.message = str(exc).splitlines()[0]
@@ -226,12 +226,12 @@ class SimulatorNode(Node):
             self._stream(result, brake, goal_handle)
             self.t, self.y = result.final_time_s, result.final_state
             if result.takeoff is not None:
-                response.takeoff = ros_convert.takeoff_event(self.hop_id, brake, result.takeoff)
+                response.takeoff = convert.takeoff_event(self.hop_id, brake, result.takeoff)
             if result.touchdown is not None:
-                response.touchdown = ros_convert.touchdown_event(
+                response.touchdown = convert.touchdown_event(
                     self.hop_id, TouchdownEvent.KIND_TOUCHDOWN, brake, result.touchdown, result.takeoff, 1)
             if result.settled is not None:
-                response.settled = ros_convert.touchdown_event(
+                response.settled = convert.touchdown_event(
                     self.hop_id, TouchdownEvent.KIND_SETTLED, brake, result.settled, result.takeoff,
                     result.bounces)
             response.success = result.ok

@@ -10,7 +10,7 @@ mass comes down through the height ``z_land`` above the terrain plane z = 0 (a t
 on ``z - z_land``, downward crossings only). This is the flight the shooting planner aims
 (``hop_sim.control.planner``) and the truth ``benchmarks/bench_rotating.py`` measures eq. 31
 against; it ignores the rover's size and attitude, which the rigid-body simulation
-(``simulate.py``) keeps: that one ends a flight at the hull's first contact with the terrain.
+(``sim/hop.py``) keeps: that one ends a flight at the hull's first contact with the terrain.
 
 The landing surface is the terrain's plane, as in the simulator, also on a spherical body: a
 flight whose length is comparable to the body's radius lands on the tangent plane, not on the
@@ -44,7 +44,7 @@ class Landing:
     position_m: tuple[float, float, float]
     velocity_m_s: tuple[float, float, float]
     distance_m: float
-    """Horizontal (x, y) distance from the take-off point, as ``simulate.Touchdown`` measures it."""
+    """Horizontal (x, y) distance from the take-off point, as ``hop.Touchdown`` measures it."""
 
 
 def effective_acceleration(gravity: GravityModel, r: ArrayLike) -> NDArray[np.float64]:
