@@ -2,10 +2,11 @@
 
 ``colcon build`` installs the repository's ``config/*.yaml`` and ``config/studies/*.yaml`` into
 ``share/hop_sim/config`` (setup.py), where ROS 2 tools expect a package's data and where the
-ament index finds it. Run from a source checkout (the symlinked build of ``make setup``, or
-``PYTHONPATH=src/hop_sim``), the checkout's own ``config/`` is read instead: with
-``--symlink-install`` the installed entries are links to those same files, but a file added
-to ``config/`` shows only there until the next build.
+ament index finds it; that is where the commands look. Only when hop_sim is not in the ament
+index (the sources run straight from a checkout, ``PYTHONPATH=src/hop_sim``) is the checkout's
+own ``config/`` read. With ``--symlink-install`` (``make setup``) the installed entries are
+links to the checkout's files, so an edit shows at once; a file added to ``config/`` shows
+after the next ``make setup``, which rebuilds when the list of config files changes.
 """
 
 import pathlib
@@ -33,18 +34,15 @@ def _checkout_config_dir() -> pathlib.Path | None:
 def config_dir() -> pathlib.Path:
     """The directory of ``takeoff.yaml``, ``simulator.yaml``, ``controller.yaml`` and ``studies/``.
 
-    The checkout's ``config/`` when running from a source tree; otherwise the installed
-    ``share/hop_sim/config`` found through the ament index; when hop_sim is neither (not on
-    ``AMENT_PREFIX_PATH``), the place a checkout would have it, so that a missing file is
-    reported with a path rather than failing here.
+    The installed ``share/hop_sim/config``, found through the ament index; when hop_sim is not
+    in the index, the checkout's ``config/`` if this module runs from one, else the place a
+    checkout would have it, so that a missing file is reported with a path rather than failing
+    here.
     """
-    checkout = _checkout_config_dir()
-    if checkout is not None:
-        return checkout
     try:
         return pathlib.Path(get_package_share_directory(PACKAGE)) / "config"
-    except PackageNotFoundError:
-        return _CHECKOUT_ROOT / "config"
+    except (PackageNotFoundError, OSError):  # OSError: no AMENT_PREFIX_PATH at all
+        return _checkout_config_dir() or _CHECKOUT_ROOT / "config"
 
 
 def config_file(name: str) -> pathlib.Path:
