@@ -30,19 +30,19 @@ def test_overrides_parse_as_yaml_and_reach_their_key():
     ("nokey", "expected key.path=value"),
 ])
 def test_bad_overrides_name_the_key(override, message):
-    with pytest.raises(config.ConfigError, match=message.replace("(", r"\(").replace("[", r"\[")):
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace("[", r"\[")):
         config.load(None, [override])
 
 
 def test_a_file_without_ros_parameters_is_rejected_with_its_path(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("rover:\n  mass_kg: 3\n")
-    with pytest.raises(config.ConfigError, match="bad.yaml: section 'rover' has no 'ros__parameters'"):
+    with pytest.raises(ConfigError, match="bad.yaml: section 'rover' has no 'ros__parameters'"):
         config.load(bad)
 
 
 def test_a_model_class_raises_the_config_error_with_key_value_and_allowed_range():
-    with pytest.raises(config.ConfigError) as info:
+    with pytest.raises(ConfigError) as info:
         scenario.build(config.load(None, ["contact.poisson_ratio=0.6"]))
     err = info.value
     assert (err.key, err.value, err.allowed) == ("contact.poisson_ratio", 0.6, "must be in (0, 0.5)")
@@ -51,7 +51,7 @@ def test_a_model_class_raises_the_config_error_with_key_value_and_allowed_range(
 
 
 def test_a_config_error_without_a_value_reads_key_colon_allowed():
-    with pytest.raises(config.ConfigError) as info:
+    with pytest.raises(ConfigError) as info:
         config.load(None, ["contact.friction=0.3"])
     assert info.value.value is NO_VALUE
     assert str(info.value) == "contact.friction: unknown configuration key"

@@ -9,6 +9,7 @@ from scipy.integrate import solve_ivp
 
 from hop_sim import config, scenario
 from hop_sim.control.planner import PlanError, calibrate, plan_hop, plan_hop_shooting, takeoff_velocity
+from hop_sim.errors import ConfigError
 from hop_sim.model.gravity import BODIES, UniformGravity
 from hop_sim.model.rover import RoverModel
 from hop_sim.sim.ballistic import effective_acceleration, fly
@@ -89,7 +90,7 @@ def test_equator_centrifugal_acceleration_reduces_gravity_by_omega_squared_r():
     (["gravity.body=3"], "gravity.body = 3: must be a string"),
 ])
 def test_bad_presets_and_latitudes_are_one_line_naming_the_key(overrides, message):
-    with pytest.raises(config.ConfigError) as info:
+    with pytest.raises(ConfigError) as info:
         scenario.build(config.load(None, overrides))
     text = str(info.value)
     assert text.startswith(message) and "\n" not in text, text

@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from scipy.stats import kstest
 
 from hop_sim import cli, config, scenario
+from hop_sim.errors import ConfigError
 from hop_sim.model.attitude import rotation_matrix
 from hop_sim.model.contact import ContactParams, contact_wrench
 from hop_sim.model.geometry import ConvexPolyhedron, ground_contact_elements, polyhedron_contact_elements
@@ -429,7 +430,7 @@ def test_mesh_is_the_ground_square_and_the_rocks_above_it(tmp_path):
     (["start.clearance_m=0.002"], "start.clearance_m"),
 ])
 def test_bad_terrain_config_is_a_one_line_error_naming_the_key(overrides, key):
-    with pytest.raises(config.ConfigError) as err:
+    with pytest.raises(ConfigError) as err:
         scenario.build(config.load(overrides=overrides))
     assert str(err.value).startswith(key) and "\n" not in str(err.value)
 

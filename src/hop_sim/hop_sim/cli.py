@@ -14,6 +14,7 @@ import sys
 
 import hop_sim
 from hop_sim import share
+from hop_sim.errors import ConfigError
 
 DEFAULT_TAKEOFF_CONFIG = share.config_file("takeoff.yaml")
 
@@ -94,13 +95,13 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
     try:
         cfg = config.load(args.config, args.set)
         built = scenario.build(cfg)
-    except config.ConfigError as exc:
+    except ConfigError as exc:
         raise UsageError(str(exc)) from None
     from hop_sim.errors import SimulationError
 
     try:
         result = built.run(follow="rest" if args.full else "takeoff")
-    except config.ConfigError as exc:  # a start position the terrain cannot take
+    except ConfigError as exc:  # a start position the terrain cannot take
         raise UsageError(str(exc)) from None
     except SimulationError as exc:  # the rover did not come to rest where it was placed
         print(f"error: {exc}", file=sys.stderr)
@@ -160,7 +161,7 @@ def _cmd_terrain(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         built = scenario.terrain_from_config(cfg)
         build_s = time.perf_counter() - start
-    except config.ConfigError as exc:
+    except ConfigError as exc:
         raise UsageError(str(exc)) from None
     summary: dict = {"preset": cfg["terrain.preset"], "seed": cfg["terrain.seed"],
                      "rock_count": built.rock_count, "build_time_s": build_s}

@@ -19,7 +19,7 @@ import yaml
 
 from hop_sim.errors import NO_VALUE, ConfigError
 
-__all__ = ["DEFAULTS", "RPM", "ConfigError", "flatten", "load", "merge", "parameters_from_file",
+__all__ = ["DEFAULTS", "RPM", "flatten", "load", "merge", "parameters_from_file",
            "parse_override"]
 
 RPM = 2.0 * math.pi / 60.0

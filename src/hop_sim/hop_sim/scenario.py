@@ -17,6 +17,7 @@ from hop_sim.errors import NO_VALUE, ConfigError
 from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 from hop_sim.model.contact import ContactParams
 from hop_sim.model.flywheel import BrakeCommand, FlywheelSet
+from hop_sim.model.geometry import GeometryError
 from hop_sim.model.gravity import BODIES, GravityModel, PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
 from hop_sim.model.terrain import FlatTerrain, RockTerrain, make_terrain
@@ -156,7 +157,10 @@ def build(cfg: dict[str, Any]) -> Scenario:
         max_step_s=cfg["integrator.max_step_s"] if cfg["integrator.max_step_s"] > 0 else math.inf)
     hop = HopSettings(max_time_s=cfg["hop.max_time_s"], settle_speed_m_s=cfg["hop.settle_speed_m_s"],
                       settle_time_s=cfg["hop.settle_time_s"])
-    simulation = HopSimulation(model, contact, terrain, gravity, integrator, hop)
+    try:
+        simulation = HopSimulation(model, contact, terrain, gravity, integrator, hop)
+    except GeometryError as exc:  # a hull RoverModel accepted but the contact geometry cannot use
+        raise ConfigError("rover.vertices_m", NO_VALUE, str(exc)) from None
     _check_start(cfg)
     return Scenario(config=cfg, simulation=simulation, brake=brake)
 

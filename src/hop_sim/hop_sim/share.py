@@ -11,8 +11,6 @@ after the next ``make setup``, which rebuilds when the list of config files chan
 
 import pathlib
 
-from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-
 PACKAGE = "hop_sim"
 
 # This file is src/hop_sim/hop_sim/share.py in a checkout; the checkout's root holds config/.
@@ -39,6 +37,8 @@ def config_dir() -> pathlib.Path:
     checkout would have it, so that a missing file is reported with a path rather than failing
     here.
     """
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
     try:
         return pathlib.Path(get_package_share_directory(PACKAGE)) / "config"
     except (PackageNotFoundError, OSError):  # OSError: no AMENT_PREFIX_PATH at all

@@ -43,8 +43,8 @@ from rosgraph_msgs.msg import Clock
 from visualization_msgs.msg import Marker, MarkerArray
 
 from hop_sim import config, scenario
-from hop_sim.ros import convert
-from hop_sim.ros import names
+from hop_sim.errors import ConfigError
+from hop_sim.ros import convert, names
 from hop_sim.ros.node import reject_unknown_parameters, run_node
 from hop_sim.sim.hop import HopResult, HopSimulation
 
@@ -87,9 +87,9 @@ class SimulatorNode(Node):
                        for key, default in NODE_PARAMETERS.items()}
         for key in ("state_rate_hz", "flight_state_rate_hz"):
             if not node_params[key] > 0:
-                raise config.ConfigError(key, node_params[key], "must be > 0")
+                raise ConfigError(key, node_params[key], "must be > 0")
         if not node_params["real_time_factor"] >= 0:
-            raise config.ConfigError("real_time_factor", node_params["real_time_factor"], "must be >= 0")
+            raise ConfigError("real_time_factor", node_params["real_time_factor"], "must be >= 0")
         self.rates = node_params
         reject_unknown_parameters(self)
         self.scenario = scenario.build(self.cfg)
@@ -131,7 +131,7 @@ class SimulatorNode(Node):
             element_count = len(self.simulation.contact_state(y)[0])
         self.pub_clock.publish(Clock(clock=convert.stamp(t)))
         state = convert.rover_state(t, y, self.wheels, element_count, phase,
-                                        self.simulation.gravity.spin_rad_s)
+                                    self.simulation.gravity.spin_rad_s)
         self.pub_state.publish(state)
         self.pub_odom.publish(convert.odometry(state))
         self.pub_marker.publish(convert.hull_marker(t, y, self.simulation.hull))
@@ -149,11 +149,11 @@ class SimulatorNode(Node):
         if result.touchdown is not None:
             events.append((brake.t_start_s + result.touchdown.time_s, lambda: self.pub_touchdown.publish(
                 convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_TOUCHDOWN, brake,
-                                            result.touchdown, result.takeoff, 1))))
+                                        result.touchdown, result.takeoff, 1))))
         if result.settled is not None:
             events.append((brake.t_start_s + result.settled.time_s, lambda: self.pub_touchdown.publish(
                 convert.touchdown_event(self.hop_id, TouchdownEvent.KIND_SETTLED, brake,
-                                            result.settled, result.takeoff, result.bounces))))
+                                        result.settled, result.takeoff, result.bounces))))
         takeoff_t = brake.t_start_s + result.takeoff.time_s if result.takeoff is not None else np.inf
         rtf = self.rates["real_time_factor"]
         wall0, t0 = time.monotonic(), float(times[0])

@@ -99,7 +99,7 @@ import yaml
 from hop_sim import config, scenario
 from hop_sim.control import strategy
 from hop_sim.control.settings import CONTROLLER_DEFAULTS
-from hop_sim.errors import HopError
+from hop_sim.errors import ConfigError, HopError
 from hop_sim.model.rockfield import PRESETS, RockFieldSpec
 from hop_sim.report.analyze import ANALYSES
 
@@ -397,8 +397,8 @@ def _check_rock_field(where: str, cfg: Mapping[str, Any]) -> None:
     shapes = tuple(name.strip() for name in cfg["terrain.shapes"].split(","))
     try:
         RockFieldSpec(d_min_m=cfg["terrain.d_min_m"] or bin_m[0], d_max_m=cfg["terrain.d_max_m"] or bin_m[1],
-                              alpha=cfg["terrain.alpha"], size_m=cfg["terrain.size_m"],
-                              embed_fraction=cfg["terrain.embed_fraction"], shapes=shapes, name=cfg["terrain.preset"])
+                      alpha=cfg["terrain.alpha"], size_m=cfg["terrain.size_m"],
+                      embed_fraction=cfg["terrain.embed_fraction"], shapes=shapes, name=cfg["terrain.preset"])
     except ValueError as exc:
         raise StudyError(f"{where}: {str(exc).splitlines()[0]}") from None
 
@@ -431,7 +431,7 @@ def load_study(path: str | pathlib.Path) -> Study:
             raise StudyError(f"{path}: config: must be the path of a ROS 2 parameter file")
         try:
             file_layer = config.parameters_from_file(path.parent / document["config"])
-        except config.ConfigError as exc:
+        except ConfigError as exc:
             raise StudyError(f"{path}: config: {exc}") from None
     base = _mapping(f"{path}: base", document.get("base"))
     for key in _TERRAIN_KEYS:
@@ -467,7 +467,7 @@ def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
         for preset, seed in itertools.product(part.terrains, part.seeds):
             try:
                 terrain_cfg = config.merge(file_layer, layer, {"terrain.preset": preset, "terrain.seed": seed})
-            except config.ConfigError as exc:
+            except ConfigError as exc:
                 raise StudyError(f"{where}: {exc}") from None
             _check_rock_field(where, terrain_cfg)
             for p, start in enumerate(part.positions.draw(terrain_cfg["terrain.size_m"], seed, preset)):
@@ -475,7 +475,7 @@ def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
                     overrides = {**layer, **point, "terrain.preset": preset, "terrain.seed": seed, **start}
                     try:
                         cfg = config.merge(file_layer, overrides)
-                    except config.ConfigError as exc:
+                    except ConfigError as exc:
                         raise StudyError(f"{where}: {exc}") from None
                     radius = _validate(where, cfg, checked)
                     _check_position(where, cfg, radius, part.positions)
@@ -508,7 +508,7 @@ def _validate(where: str, cfg: dict[str, Any], checked: dict[str, float]) -> flo
     if key not in checked:
         try:
             checked[key] = scenario.build(flat).simulation.hull_radius_m
-        except config.ConfigError as exc:
+        except ConfigError as exc:
             raise StudyError(f"{where}: {exc}") from None
     return checked[key]
 

@@ -155,7 +155,7 @@ def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
 
 def control_row(outcome, trial, settings) -> dict[str, Any]:
     """A control run's outputs (``store.CONTROL_OUTPUT_COLUMNS``) from its
-    ``hop_sim.control.strategy.Outcome``, the task's trial hop and its ``strategy.Settings``."""
+    ``hop_sim.control.strategy.Outcome``, the task's trial hop and its ``settings.Settings``."""
     row: dict[str, Any] = {"ok": False, "error": outcome.error}
     if trial is not None and trial.result.takeoff is not None:
         t = trial.result.takeoff
