@@ -12,6 +12,7 @@ import pathlib
 import signal
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -68,6 +69,18 @@ class ProcessGroup:
             for stream in (p.stdout, p.stderr):
                 if stream is not None:
                     stream.close()
+
+
+def wait_for_line(proc: subprocess.Popen, word: str, timeout_s: float = 30.0) -> None:
+    """Read ``proc``'s stderr until a line contains ``word`` (a node's "ready" log line)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if word in line:
+            return
+        if not line and proc.poll() is not None:
+            raise AssertionError(f"process exited with {proc.returncode} before '{word}'")
+    raise AssertionError(f"no '{word}' within {timeout_s} s")
 
 
 @pytest.fixture

@@ -5,10 +5,9 @@ loopback, each test in its own ROS domain."""
 import json
 import math
 import pathlib
-import time
 
 import pytest
-from conftest import INSTALL
+from conftest import INSTALL, wait_for_line
 
 SIMULATOR = str(INSTALL / "hop_sim" / "lib" / "hop_sim" / "simulator")
 CONTROLLER = str(INSTALL / "hop_control" / "lib" / "hop_control" / "controller")
@@ -17,23 +16,12 @@ CLIENT = pathlib.Path(__file__).parent / "peers" / "plan_hop_client.py"
 pytestmark = pytest.mark.ros
 
 
-def _wait_ready(proc, word: str, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if word in line:
-            return
-        if not line and proc.poll() is not None:
-            raise AssertionError(f"process exited with {proc.returncode} before '{word}'")
-    raise AssertionError(f"no '{word}' within {timeout_s} s")
-
-
 @pytest.fixture
 def stack(ros_env, processes):
     sim = processes.start([SIMULATOR], ros_env)
-    _wait_ready(sim, "simulator ready")
+    wait_for_line(sim, "simulator ready")
     ctl = processes.start([CONTROLLER], ros_env)
-    _wait_ready(ctl, "controller ready")
+    wait_for_line(ctl, "controller ready")
     return ros_env
 
 
@@ -96,7 +84,7 @@ def test_a_subscriber_that_starts_after_a_takeoff_still_receives_it(stack, proce
 
 def test_the_simulator_serves_its_names_with_reliable_streams_and_latched_events(ros_env, processes):
     sim = processes.start([SIMULATOR], ros_env)
-    _wait_ready(sim, "simulator ready")
+    wait_for_line(sim, "simulator ready")
     (graph,) = _client(ros_env, processes, "graph")
     stream, latched = [["reliable", "volatile"]], [["reliable", "transient_local"]]
     assert graph["publishers"] == {

@@ -11,10 +11,9 @@ with the controller's default ``Settings``.
 
 import json
 import pathlib
-import time
 
 import pytest
-from conftest import INSTALL
+from conftest import INSTALL, wait_for_line
 
 from hop_sim import config, scenario
 from hop_sim.control import strategy
@@ -28,17 +27,6 @@ REL = 1e-9
 pytestmark = pytest.mark.ros
 
 
-def _wait_ready(proc, word: str, timeout_s: float) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        line = proc.stderr.readline()
-        if word in line:
-            return
-        if not line and proc.poll() is not None:
-            raise AssertionError(f"process exited with {proc.returncode} before '{word}'")
-    raise AssertionError(f"no '{word}' within {timeout_s} s")
-
-
 def _ros_args(parameters: dict) -> list[str]:
     return ["--ros-args", *(arg for key, value in parameters.items() for arg in ("-p", f"{key}:={value}"))]
 
@@ -48,9 +36,9 @@ def _through_the_nodes(ros_env, processes, overrides: dict, controller: dict, ta
     trial hop and plans from where the trial settled) and by the paper's eq. 31 (the same
     calibration), neither executed."""
     sim = processes.start([SIMULATOR, *_ros_args(overrides)], ros_env)
-    _wait_ready(sim, "simulator ready", 180.0)
+    wait_for_line(sim, "simulator ready", 180.0)
     ctl = processes.start([CONTROLLER, *_ros_args(controller)], ros_env)
-    _wait_ready(ctl, "controller ready", 60.0)
+    wait_for_line(ctl, "controller ready", 60.0)
     client = processes.start(["python", str(CLIENT), "plan", str(target_m), "using", "shooting",
                               "plan", str(target_m), "using", "paper"], ros_env)
     out, err = client.communicate(timeout=600)
