@@ -23,4 +23,4 @@ study: setup
 	@$(ENV) && cd $(ROOT) && hop study config/studies/paper.yaml --out out/paper
 
 clean:
-	rm -rf $(ROOT)/ros2_ws/build $(ROOT)/ros2_ws/install $(ROOT)/ros2_ws/log
+	rm -rf $(ROOT)/ros2_ws/build $(ROOT)/ros2_ws/install $(ROOT)/ros2_ws/log $(ROOT)/ros2_ws/config
