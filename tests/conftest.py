@@ -71,13 +71,13 @@ class ProcessGroup:
                     stream.close()
 
 
-def wait_for_line(proc: subprocess.Popen, word: str, timeout_s: float = 30.0) -> None:
-    """Read ``proc``'s stderr until a line contains ``word`` (a node's "ready" log line)."""
+def wait_for_line(proc: subprocess.Popen, word: str, timeout_s: float = 30.0) -> str:
+    """Read ``proc``'s stderr until a line contains ``word`` (a node's "ready" log line); that line."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         line = proc.stderr.readline()
         if word in line:
-            return
+            return line
         if not line and proc.poll() is not None:
             raise AssertionError(f"process exited with {proc.returncode} before '{word}'")
     raise AssertionError(f"no '{word}' within {timeout_s} s")

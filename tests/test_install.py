@@ -17,10 +17,9 @@ import pathlib
 import shutil
 import subprocess
 import sys
-import time
 
 import pytest
-from conftest import INSTALL, ROOT
+from conftest import INSTALL, ROOT, wait_for_line
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -126,12 +125,4 @@ def test_the_simulator_starts_with_the_installed_default_config(scratch_install,
         _sourced(scratch_install, str(scratch_install / "hop_sim" / "lib" / "hop_sim" / "simulator"),
                  "--ros-args", "--params-file", str(params)),
         env, cwd=outside)
-    deadline = time.monotonic() + 180.0
-    while time.monotonic() < deadline:
-        line = simulator.stderr.readline()
-        if "simulator ready" in line:
-            assert "terrain flat, mu 0.45" in line
-            return
-        if not line and simulator.poll() is not None:
-            pytest.fail(f"simulator exited with {simulator.returncode} before 'simulator ready'")
-    pytest.fail("no 'simulator ready' within 180 s")
+    assert "terrain flat, mu 0.45" in wait_for_line(simulator, "simulator ready", 180.0)

@@ -15,11 +15,12 @@ import pathlib
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+import numpy as np
 import yaml
 
 from hop_sim.errors import NO_VALUE, ConfigError
 
-__all__ = ["DEFAULTS", "RPM", "flatten", "load", "merge", "parameters_from_file",
+__all__ = ["DEFAULTS", "RPM", "flatten", "is_number", "load", "merge", "parameters_from_file",
            "parse_override"]
 
 RPM = 2.0 * math.pi / 60.0
@@ -74,6 +75,11 @@ DEFAULTS: dict[str, Any] = {
     "hop.settle_speed_m_s": 1.0e-4,        # at rest: CoM speed and |omega| r below this ...
     "hop.settle_time_s": 2.0,              # ... for this long while in contact
 }
+
+
+def is_number(value: object) -> bool:
+    """A real number as a model argument may be given: Python or NumPy, not a bool."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
 
 
 def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:

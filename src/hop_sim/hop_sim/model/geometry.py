@@ -83,8 +83,10 @@ __all__ = [
     "ContactElements",
     "ConvexPolyhedron",
     "GeometryError",
+    "cross",
     "ground_contact_elements",
     "polyhedron_contact_elements",
+    "unit",
 ]
 
 #: Two adjacent hull triangles are one polygon face when their unit normals differ by at most
@@ -119,11 +121,16 @@ class GeometryError(HopError, ValueError):
     """A polyhedron, pose or plane that cannot be built or used as asked."""
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Cross product over the last axis (``np.cross`` costs several times more on small arrays)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``v`` scaled to unit length over its last axis."""
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def _plane_basis(n: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -163,7 +170,7 @@ def _succ(a: NDArray) -> NDArray:
 def _newell(poly: NDArray[np.float64]) -> NDArray[np.float64]:
     """Area vectors (N, 3) of padded planar polygons (N, M, 3): area times unit normal."""
     q = poly - poly[:, :1]
-    return 0.5 * _cross(q, _succ(q)).sum(axis=1)
+    return 0.5 * cross(q, _succ(q)).sum(axis=1)
 
 
 class ConvexPolyhedron:
@@ -425,7 +432,7 @@ class ConvexPolyhedron:
         ref = self._vertices.mean(axis=0)
         p = self._vertices[self._face_index] - ref
         a, b, c = p[:, :1], p[:, 1:-1], p[:, 2:]
-        vol6 = (a * _cross(b, c)).sum(axis=2)
+        vol6 = (a * cross(b, c)).sum(axis=2)
         return vol6, ref + (a + b + c) / 4.0
 
     @property

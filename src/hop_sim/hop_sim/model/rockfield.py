@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hop_sim.config import DEFAULTS
+from hop_sim.config import DEFAULTS, is_number
 from hop_sim.errors import ConfigError
 
 __all__ = ["DEFAULT_EMBED_FRACTION", "PRESETS", "SHAPES", "SPHERE_SUBDIVISIONS", "RockFieldSpec", "rock_sizes"]
@@ -61,10 +61,6 @@ PRESETS: dict[str, tuple[float, float] | None] = {
 _MAX_ROCKS = 5_000_000
 
 
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-
-
 @dataclass(frozen=True)
 class RockFieldSpec:
     """What a rock field is made of; config keys ``terrain.<field>``, lengths in metres.
@@ -90,14 +86,14 @@ class RockFieldSpec:
     def __post_init__(self) -> None:
         for key in ("d_min_m", "d_max_m", "alpha", "size_m"):
             value = getattr(self, key)
-            if not (_is_number(value) and math.isfinite(value) and value > 0):
+            if not (is_number(value) and math.isfinite(value) and value > 0):
                 raise ConfigError(f"terrain.{key}", value, "must be a finite number > 0")
             object.__setattr__(self, key, float(value))
         if not self.d_min_m < self.d_max_m:
             raise ConfigError("terrain.d_min_m", self.d_min_m,
                               f"must be less than terrain.d_max_m = {self.d_max_m!r}")
         f = self.embed_fraction
-        if not (_is_number(f) and 0.0 <= f < 1.0):
+        if not (is_number(f) and 0.0 <= f < 1.0):
             raise ConfigError("terrain.embed_fraction", f, "must be a number in [0, 1)")
         object.__setattr__(self, "embed_fraction", float(f))
         shapes = (self.shapes,) if isinstance(self.shapes, str) else tuple(self.shapes)

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from hop_sim.model.geometry import ConvexPolyhedron
+from hop_sim.model.geometry import ConvexPolyhedron, cross, unit
 from hop_sim.model.rockfield import SPHERE_SUBDIVISIONS
 
 __all__ = ["PARALLEL_TOL", "HullTopology", "PackedRocks", "Prototype", "above_ground", "compact", "pack_rocks",
@@ -28,17 +28,6 @@ __all__ = ["PARALLEL_TOL", "HullTopology", "PackedRocks", "Prototype", "above_gr
 # are skipped. They span no face of the Minkowski difference wider than this times the edge
 # length, so skipping them moves the separation by under 1e-12 m.
 PARALLEL_TOL = 1e-12
-
-
-def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
-
-
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross product over the last axis (``np.cross`` costs several times more on small arrays)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _face_edges(faces) -> NDArray[np.intp]:
@@ -51,7 +40,7 @@ def _direction_classes(dirs: NDArray[np.float64]) -> NDArray[np.intp]:
     """Indices of one unit vector per class of (anti)parallel ones."""
     kept: list[int] = []
     for i, d in enumerate(dirs):
-        if all(np.linalg.norm(_cross(d, dirs[j])) > PARALLEL_TOL for j in kept):
+        if all(np.linalg.norm(cross(d, dirs[j])) > PARALLEL_TOL for j in kept):
             kept.append(i)
     return np.array(kept, dtype=np.intp)
 
@@ -79,7 +68,7 @@ class Prototype:
     def of(cls, poly: ConvexPolyhedron) -> Prototype:
         faces = poly.faces
         edges = _face_edges(faces)
-        dirs = _unit(poly.vertices[edges[:, 1]] - poly.vertices[edges[:, 0]])
+        dirs = unit(poly.vertices[edges[:, 1]] - poly.vertices[edges[:, 0]])
         axes, axis_faces = [], []
         for f, n in enumerate(poly.normals):
             opposite = [i for i, a in enumerate(axes) if a @ n < -1.0 + 1e-9]
@@ -183,7 +172,7 @@ class HullTopology:
         row = np.array([np.flatnonzero((vertices == p).all(axis=1))[0] for p in poly.vertices])
         faces = np.array([row[f[[0, len(f) // 3, 2 * len(f) // 3]]] for f in poly.faces])
         edges = _face_edges(poly.faces)
-        dirs = _unit(poly.vertices[edges[:, 1]] - poly.vertices[edges[:, 0]])
+        dirs = unit(poly.vertices[edges[:, 1]] - poly.vertices[edges[:, 0]])
         around = [[f for f, face in enumerate(poly.faces) if set(e) <= set(face)] for e in edges]
         around += [[f for f, face in enumerate(poly.faces) if v in face] for v in range(len(poly.vertices))]
         width = max(len(a) for a in around)

@@ -19,8 +19,10 @@ from scipy.optimize import brentq, root
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
+from hop_sim.config import is_number
 from hop_sim.errors import ConfigError
 from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
+from hop_sim.model.geometry import unit
 from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.sim.hop import HopSimulation
@@ -48,14 +50,6 @@ _PIVOT_TOL_M = 1e-10
 _PIVOT_MAX_RAD = 0.5 * math.pi
 _PIVOTS = 24
 _UP = np.array([0.0, 0.0, 1.0])
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-
-
-def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
 
 def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.0, *,
@@ -118,10 +112,10 @@ def placed_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.
     non-finite value."""
     terrain = sim.terrain
     radius = sim.hull_radius_m
-    if not (_is_number(clearance_m) and math.isfinite(clearance_m) and clearance_m >= 0.0):
+    if not (is_number(clearance_m) and math.isfinite(clearance_m) and clearance_m >= 0.0):
         raise ConfigError("start.clearance_m", clearance_m, "must be a finite number >= 0")
     for key, value in (("start.x_m", x_m), ("start.y_m", y_m), ("start.yaw_rad", yaw_rad)):
-        if not (_is_number(value) and math.isfinite(value)):
+        if not (is_number(value) and math.isfinite(value)):
             raise ConfigError(key, value, "must be a finite number")
     size = terrain.size_m
     if size is not None:
@@ -242,7 +236,7 @@ def _pivot(com: NDArray[np.float64], supports: NDArray[np.float64]):
             best = (dist, (p, q, t))
     p, q, t = best[1]
     if 0.0 < t < 1.0:
-        axis = _unit(q - p)
+        axis = unit(q - p)
         point = p
     else:
         point = p if t == 0.0 else q
