@@ -63,7 +63,7 @@ LONG_KERNELS = {
         "split, its steps would hand a dozen scratch arrays from call to call",
     "hop_sim.model.overlap._columns":
         "split, its steps would allocate and return the face polygons and boxes",
-    "hop_sim.model.overlap.ground_elements":
+    "hop_sim.model.overlap._ground":
         "the fast path runs at every step on the ground; split, it would allocate per face",
     "hop_sim.model.separation.separations":
         "split, its per-rock loops would pass the shared extents from call to call",

@@ -1,11 +1,12 @@
-"""Compile and cache the Numba kernels of hop_sim (contact geometry, model/overlap.py; the rock
-field's queries and gap, model/separation.py; the contact wrench, model/contact.py; attitude and
-equations of motion, model/attitude.py and sim/dynamics.py).
+"""Compile and cache the Numba kernels of hop_sim (contact geometry, model/overlap.py and
+model/polygon.py; the rock field's queries and gap, model/separation.py; the contact wrench,
+model/contact.py; attitude and equations of motion, model/attitude.py and sim/dynamics.py).
 
 Run by tools/setup.sh when the kernel sources change, so that the first take-off on rocks, in
 the tests or a demo, loads machine code instead of compiling it (about 20 s once). It goes
-through the paths a take-off uses: settling on a rock field, a contact evaluation, the gap, and
-a take-off on flat ground and on rocks.
+through the paths a take-off uses: settling on a rock field, a contact evaluation (with the
+elements' cells, as the simulator node publishes them), the gap, and a take-off on flat ground
+and on rocks.
 """
 
 from __future__ import annotations
@@ -26,10 +27,12 @@ def main() -> int:
     sim = sc.simulation
     rest = settled_state(sim, 0.0, 0.0, 0.0)
     sim.contact_state(rest)
+    sim.contact_state(rest, outlined=True)
     sim.gap(rest)
     sim.run(rest, sc.brake, follow="takeoff")
     flat = scenario.build(config.load())
     flat.simulation.run(flat.start_state(), flat.brake, follow="takeoff")
+    flat.simulation.contact_state(flat.start_state(), outlined=True)
     cube = ConvexPolyhedron.cube(0.1)
     polyhedron_contact_elements(cube, cube.transformed(np.eye(3), np.array([0.05, 0.0, 0.0])))
     print(f"hop_sim kernels compiled and cached in {time.perf_counter() - start:.1f} s")

@@ -362,3 +362,32 @@ def test_hop_terrain_prints_counts_and_exports_and_exits_2_on_bad_input(capsys, 
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "terrain.d_min_m" in err
     assert cli.main(["terrain", "--preset", "flat", "--export", str(tmp_path / "t.ply")]) == 2
+
+
+def _cell_area_and_offset(cell, center, normal):
+    """Shoelace area of a cell polygon in the plane normal to ``normal``, and its corners'
+    largest distance from the plane through ``center``."""
+    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    rel = cell - center
+    x, y = rel @ e1, rel @ e2
+    area = 0.5 * abs(np.sum(x * np.roll(y, -1) - y * np.roll(x, -1)))
+    return area, float(np.abs(rel @ normal).max())
+
+
+@pytest.mark.parametrize("rotvec", [[0.0, 0.0, 0.0], [0.04, -0.03, 0.5], [0.5, 0.3, 0.1]])
+def test_element_cells_are_polygons_of_the_element_area_through_its_centre(fine, rotvec):
+    R = Rotation.from_rotvec(rotvec).as_matrix()
+    for terrain, z in ((FlatTerrain(), -0.001), (fine, 0.004)):
+        hull = placed_cube(0.3, -0.4, z, R)
+        plain, outlined = terrain.elements(hull), terrain.elements(hull, outlined=True)
+        assert len(plain) > 0 and plain.cells is None
+        for name in ("centers", "normals", "area", "depth", "body_id"):
+            assert np.array_equal(getattr(plain, name), getattr(outlined, name))
+        for k in range(len(outlined)):
+            cell = outlined.cell(k)
+            assert len(cell) >= 3
+            area, offset = _cell_area_and_offset(cell, outlined.centers[k], outlined.normals[k])
+            assert area == pytest.approx(outlined.area[k], rel=1e-9)
+            assert offset < 1e-12

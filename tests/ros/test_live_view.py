@@ -230,7 +230,7 @@ def _z_axis(q) -> np.ndarray:
     return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
 
 
-def test_each_contact_element_is_a_square_of_its_area_normal_to_its_normal_with_its_force():
+def test_each_contact_element_without_a_cell_is_a_square_of_its_area_normal_to_its_normal_with_its_force():
     from visualization_msgs.msg import Marker
 
     from hop_sim.ros.scene_markers import ELEMENT_NS, FORCE_NS, LONGEST_ARROW_M, contact_markers
@@ -240,6 +240,7 @@ def test_each_contact_element_is_a_square_of_its_area_normal_to_its_normal_with_
     assert markers[0].action == Marker.DELETEALL
     squares = [m for m in markers if m.ns == ELEMENT_NS and m.action == Marker.ADD]
     arrows = [m for m in markers if m.ns == FORCE_NS]
+    assert {m.type for m in squares} == {Marker.CUBE}
     assert len(squares) == len(arrows) == len(contacts.elements)
     forces = [np.array([e.normal_force * e.normal.x + e.friction_force.x,
                         e.normal_force * e.normal.y + e.friction_force.y,
@@ -261,6 +262,39 @@ def test_each_contact_element_is_a_square_of_its_area_normal_to_its_normal_with_
     longest = max(np.linalg.norm([a.points[1].x - a.points[0].x, a.points[1].y - a.points[0].y,
                                   a.points[1].z - a.points[0].z]) for a in arrows)
     assert longest == pytest.approx(LONGEST_ARROW_M, rel=1e-12)
+
+
+def _triangle_areas(points) -> np.ndarray:
+    p = np.array([[q.x, q.y, q.z] for q in points]).reshape(-1, 3, 3)
+    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+
+
+@pytest.mark.parametrize("preset", ["flat", "rocks_11_12cm"])
+def test_the_published_cells_of_a_settled_rover_are_drawn_with_their_areas(preset):
+    """The simulator's ContactArray at rest carries each element's cell; the scene fills the
+    cells (both windings) and outlines them, lifted CELL_LIFT_M along the normal."""
+    from visualization_msgs.msg import Marker
+
+    from hop_sim import config, scenario
+    from hop_sim.ros import convert
+    from hop_sim.ros.scene_markers import CELL_LIFT_M, ELEMENT_NS, contact_markers
+    from hop_sim.sim.placement import settled_state
+
+    sc = scenario.build(config.load(overrides=[f"terrain.preset={preset}"]))
+    y = settled_state(sc.simulation, 0.0, 0.0, 0.0) if preset != "flat" else sc.start_state()
+    elements, force, moment, fn, ft = sc.simulation.contact_state(y, outlined=True)
+    msg = convert.contact_array(1.0, elements, force, moment, fn, ft)
+    assert len(msg.elements) == len(elements) > 0
+    for k, e in enumerate(msg.elements):
+        assert np.array([[q.x, q.y, q.z] for q in e.cell]) == pytest.approx(elements.cell(k), abs=0.0)
+    markers = {(m.ns, m.id): m for m in contact_markers(msg).markers if m.action == Marker.ADD}
+    faces, edges = markers[(ELEMENT_NS, 0)], markers[(ELEMENT_NS, 1)]
+    assert (faces.type, edges.type) == (Marker.TRIANGLE_LIST, Marker.LINE_LIST)
+    assert not any(m.type == Marker.CUBE for m in markers.values())
+    assert 0.5 * _triangle_areas(faces.points).sum() == pytest.approx(elements.area.sum(), rel=1e-9)
+    assert len(edges.points) == 2 * int(elements.cell_count.sum())
+    first = np.array([[q.x, q.y, q.z] for q in edges.points[: 2 * elements.cell_count[0]: 2]])
+    assert first == pytest.approx(elements.cell(0) + CELL_LIFT_M * elements.normals[0], abs=1e-15)
 
 
 def test_an_empty_contact_set_clears_the_contact_markers():

@@ -8,6 +8,7 @@ import pathlib
 import subprocess
 import time
 
+import numpy as np
 import pytest
 from conftest import INSTALL, wait_for_line
 
@@ -146,6 +147,28 @@ def _stamp(msg) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
+def _check_demo_scene(bag: dict[str, list]) -> None:
+    """The recorder drew the scene with no view running: a contact marker set per contact set,
+    the cells filled (both windings) with the published cells' area, a trail segment per
+    recorded state that moved, the wheels at the simulator's diameter."""
+    contacts, drawn = bag["/rover/contacts"], bag["/rover/contact_markers"]
+    assert len(drawn) == len(contacts) > 100
+    for c, d in zip(contacts, drawn):
+        filled = [m for m in d.markers if m.ns == "contact_elements" and m.id == 0 and m.action == 0]
+        if not c.elements:
+            assert not filled
+            continue
+        assert all(len(e.cell) >= 3 for e in c.elements)
+        p = np.array([[q.x, q.y, q.z] for q in filled[0].points]).reshape(-1, 3, 3)
+        area = 0.25 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+        assert area == pytest.approx(sum(e.area for e in c.elements), rel=1e-9)
+    moved = sum(1 for a, b in zip(bag["/rover/state"], bag["/rover/state"][1:])
+                if (a.pose.position.x, a.pose.position.y, a.pose.position.z)
+                != (b.pose.position.x, b.pose.position.y, b.pose.position.z))
+    assert len(bag["/rover/trail"]) == moved      # drawn from the states the recorder received
+    assert {m.scale.x for w in bag["/rover/wheels"] for m in w.markers} == {config.DEFAULTS["rover.flywheels.diameter_m"]}
+
+
 def _check_demo_recording(path: pathlib.Path, ros_env, processes, hop: str) -> None:
     """The demo's recording, read with rosbags: the trial hop's and the real hop's events are the
     in-process simulation's (the real hop starts where the trial settled), to 1e-9; /tf holds
@@ -186,6 +209,7 @@ def _check_demo_recording(path: pathlib.Path, ros_env, processes, hop: str) -> N
                for t in common)
     assert sorted(t.child_frame_id for m in bag["/tf_static"] for t in m.transforms) == [
         "flywheel_nx", "flywheel_ny", "flywheel_nz", "flywheel_px", "flywheel_py", "flywheel_pz", "hull"]
+    _check_demo_scene(bag)
     counter = processes.start(["python", str(STANDARD_CLIENT), "count_tf", "5"], ros_env)
     time.sleep(3.0)   # the subscriber discovered before the replay starts publishing
     replay = processes.start([hop, "replay", str(path), "--topics", "/tf", "--rate", "200"], ros_env)

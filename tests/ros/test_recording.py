@@ -112,10 +112,13 @@ def test_sigint_leaves_a_complete_file_that_standard_readers_read_in_full(
     publisher = Lines(processes.start([python, str(PEER), "publish", "--count", "100"], ros_env))
     sent = json.loads(publisher.expect("done"))
     time.sleep(0.5)
-    assert _stop(recorder, signal.SIGINT).strip().endswith(f"messages on 4 topics to {out}")
+    assert _stop(recorder, signal.SIGINT).strip().endswith(f"messages on 7 topics to {out}")
+    # The recorder draws the scene: a trail segment per state that moved, the wheels once (the
+    # take-off brakes the default pair, y), no contacts.
+    recorded = {**sent, "/rover/trail": 99, "/rover/wheels": 1, "/rover/contact_markers": 0}
 
     bag = _rosbags_messages(out)
-    assert {topic: len(msgs) for topic, msgs in bag.items()} == sent
+    assert {topic: len(msgs) for topic, msgs in bag.items()} == recorded
     states = bag["/rover/state"]
     assert [m.pose.position.x for _, m in states] == [float(k) for k in range(1, 101)]
     assert [_stamp_ns(m.header) for _, m in states] == [k * PERIOD_NS for k in range(1, 101)]
@@ -124,13 +127,18 @@ def test_sigint_leaves_a_complete_file_that_standard_readers_read_in_full(
     log_lag_ns = [log_ns - _stamp_ns(m.header) for log_ns, m in states]
     assert -PERIOD_NS <= min(log_lag_ns) and max(log_lag_ns) <= LOG_TIME_LAG_BOUND_NS, log_lag_ns
     assert [log_ns for log_ns, _ in states] == sorted(log_ns for log_ns, _ in states)
+    trail = bag["/rover/trail"]
+    assert [log_ns for log_ns, _ in trail] == [log_ns for log_ns, _ in states[1:]]
+    assert [(m.points[0].x, m.points[1].x) for _, m in trail] == [(float(k), float(k + 1)) for k in range(1, 100)]
+    (_, wheels), = bag["/rover/wheels"]
+    assert len(wheels.markers) == 6
     (_, takeoff), = bag["/hop/takeoff"]
     assert (takeoff.hop_id, takeoff.v_h, takeoff.theta_h) == (7, TAKEOFF_V_H, TAKEOFF_THETA_H)
     assert takeoff.command.wheel_pair == "y" and takeoff.command.beta == 104.72
     assert bag["/hop/touchdown"][0][1].distance == TOUCHDOWN_DISTANCE
 
     decoded = _mcap_ros2_messages(out)
-    assert {topic: len(msgs) for topic, msgs in decoded.items()} == sent
+    assert {topic: len(msgs) for topic, msgs in decoded.items()} == {t: n for t, n in recorded.items() if n}
     assert [m.pose.position.x for m in decoded["/rover/state"]] == [float(k) for k in range(1, 101)]
     assert decoded["/hop/takeoff"][0].v_h == TAKEOFF_V_H
 
@@ -139,7 +147,7 @@ def test_sigint_leaves_a_complete_file_that_standard_readers_read_in_full(
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-    assert summary.statistics.message_count == sum(sent.values())
+    assert summary.statistics.message_count == sum(recorded.values())
     assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
     assert (sum(c.compressed_size for c in summary.chunk_indexes)
             < 0.5 * sum(c.uncompressed_size for c in summary.chunk_indexes))
@@ -165,7 +173,7 @@ def test_sigint_leaves_a_complete_file_that_standard_readers_read_in_full(
     assert listed.returncode == 0, listed.stderr
     summary_json = json.loads(listed.stdout)
     assert summary_json["closed_cleanly"] and not summary_json["truncated"]
-    assert {t: v["count"] for t, v in summary_json["topics"].items()} == sent
+    assert {t: v["count"] for t, v in summary_json["topics"].items()} == {t: n for t, n in recorded.items() if n}
     assert summary_json["duration_s"] == pytest.approx(2.0, abs=0.05)
     (hop,) = summary_json["takeoffs"]
     assert (hop["hop_id"], hop["v_h_m_s"], hop["theta_h_rad"]) == (7, TAKEOFF_V_H, TAKEOFF_THETA_H)

@@ -7,3 +7,5 @@ geometry_msgs/Vector3 friction_force  # regularised Coulomb friction on the rove
 float64 penetration                   # u_n [m]
 float64 area                          # A_k, projected on the plane normal to `normal` [m^2]
 int32 terrain_body_id                 # -1: ground plane; >= 0: rock index in the terrain
+geometry_msgs/Point[] cell            # the polygon of area A_k the element stands for, corners in order,
+                                      # in the plane through `center` normal to `normal` [m]

@@ -75,7 +75,7 @@ from scipy.spatial import ConvexHull, QhullError
 # A face of the overlap with ``|normal . n| <= VERTICAL_TOL`` counts as parallel to the contact
 # normal: its shadow along ``n`` has no area, so it bounds no column.
 from hop_sim.errors import HopError
-from hop_sim.model.overlap import VERTICAL_TOL, ground_elements, pair_elements, place
+from hop_sim.model.overlap import VERTICAL_TOL, ground_elements, ground_outlined, pair_elements, place
 
 __all__ = [
     "COPLANAR_TOL",
@@ -563,7 +563,10 @@ class ContactElements:
     ``centers`` (k, 3): element centre, where its force acts (m). ``normals`` (k, 3): unit
     contact normal, out of the terrain body into the rover. ``area`` (k,): ``A_k``, the area
     projected on the plane normal to ``normals`` (m^2). ``depth`` (k,): ``u_nk`` (m).
-    ``body_id`` (k,): which terrain body the element touches.
+    ``body_id`` (k,): which terrain body the element touches. ``cells`` (k, W, 3) and
+    ``cell_count`` (k,), when asked for (``outlined``): element ``k``'s cell, the polygon of
+    area ``A_k`` it integrates over, as its first ``cell_count[k]`` corners in order, in the
+    plane through its centre normal to its normal.
     """
 
     centers: NDArray[np.float64]
@@ -571,6 +574,8 @@ class ContactElements:
     area: NDArray[np.float64]
     depth: NDArray[np.float64]
     body_id: NDArray[np.intp]
+    cells: NDArray[np.float64] | None = None
+    cell_count: NDArray[np.intp] | None = None
 
     def __len__(self) -> int:
         return len(self.area)
@@ -580,27 +585,40 @@ class ContactElements:
         """``sum_k A_k u_k`` (m^3): the overlap volume the elements decompose."""
         return float(self.area @ self.depth)
 
+    def cell(self, k: int) -> NDArray[np.float64]:
+        """Element ``k``'s cell corners (m, 3); requires the cells (``outlined``)."""
+        if self.cells is None:
+            raise ValueError("these contact elements were computed without their cells")
+        return self.cells[k, : self.cell_count[k]]
+
     @classmethod
-    def empty(cls) -> ContactElements:
+    def empty(cls, outlined: bool = False) -> ContactElements:
         """No elements (no contact)."""
+        cells = (np.zeros((0, 0, 3)), np.zeros(0, dtype=np.intp)) if outlined else (None, None)
         return cls(
-            np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.intp)
+            np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.intp), *cells
         )
 
     @classmethod
     def concatenate(cls, parts: list[ContactElements]) -> ContactElements:
-        """All elements of ``parts`` in one set (e.g. the ground and every rock touched)."""
+        """All elements of ``parts`` in one set (e.g. the ground and every rock touched); the
+        cells too when every part has them."""
         if not parts:
             return cls.empty()
-        return cls(
-            *(
-                np.concatenate([getattr(p, f) for p in parts])
-                for f in ("centers", "normals", "area", "depth", "body_id")
-            )
-        )
+        arrays = [np.concatenate([getattr(p, f) for p in parts])
+                  for f in ("centers", "normals", "area", "depth", "body_id")]
+        if all(p.cells is not None for p in parts):
+            width = max(p.cells.shape[1] for p in parts)
+            cells = np.zeros((len(arrays[2]), width, 3))
+            row = 0
+            for p in parts:
+                cells[row: row + len(p), : p.cells.shape[1]] = p.cells
+                row += len(p)
+            arrays += [cells, np.concatenate([p.cell_count for p in parts])]
+        return cls(*arrays)
 
 
-def _elements(centers, normal, area, depth, body_id: int) -> ContactElements:
+def _elements(centers, normal, area, depth, body_id: int, cells=None, cell_count=None) -> ContactElements:
     k = len(area)
     return ContactElements(
         centers,
@@ -608,18 +626,24 @@ def _elements(centers, normal, area, depth, body_id: int) -> ContactElements:
         area,
         depth,
         np.full(k, body_id, dtype=np.intp),
+        cells,
+        cell_count,
     )
 
 
-def ground_contact_elements(rover: ConvexPolyhedron, body_id: int = 0) -> ContactElements:
+def ground_contact_elements(rover: ConvexPolyhedron, body_id: int = 0, outlined: bool = False) -> ContactElements:
     """Contact elements of ``rover`` (terrain frame) with the ground half-space ``z <= 0``.
 
     Normal +z for every element. Compiled (``overlap.ground_elements``), with the fast path of
-    the module docstring when it applies.
+    the module docstring when it applies; with ``outlined``, each element's cell too
+    (``overlap.ground_outlined``).
     """
     r = rover
-    centers, area, depth = ground_elements(r._vertices, r._face_index, r._face_count, r._normals, r._offsets,
-                                           GROUND_SLIVER_TOL)
+    arrays = (r._vertices, r._face_index, r._face_count, r._normals, r._offsets, GROUND_SLIVER_TOL)
+    if outlined:
+        centers, area, depth, cells, cell_count = ground_outlined(*arrays)
+        return _elements(centers, _UP, area, depth, body_id, cells, cell_count.astype(np.intp))
+    centers, area, depth = ground_elements(*arrays)
     return _elements(centers, _UP, area, depth, body_id)
 
 

@@ -10,6 +10,8 @@ rounding. The rock field's other queries (which rocks are near, the gap) are in
 - ``pair_elements`` / ``rocks_elements``: the contact elements of the rover with one rock, or
   with each of a list of rocks packed into shared arrays, concatenated;
 - ``ground_elements``: the contact elements of the rover with the ground ``z <= 0``;
+- ``ground_outlined`` / ``rocks_outlined``: the same elements with each one's cell polygon,
+  for drawing (the integrator's calls do not build them);
 - ``overlap_vertices``: the corners of an overlap (the contact patch, for settling);
 - ``place``: a hull moved by a rotation and a translation.
 
@@ -45,8 +47,10 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "ground_elements", "overlap_vertices", "pair_elements", "place",
-           "rocks_elements"]
+from hop_sim.model.polygon import area_centroid, clip_polygon
+
+__all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "ground_elements", "ground_outlined", "overlap_vertices",
+           "pair_elements", "place", "rocks_elements", "rocks_outlined"]
 
 #: As ``geometry.VERTICAL_TOL``: faces this close to parallel to ``n`` bound no column.
 VERTICAL_TOL = 1e-12
@@ -222,66 +226,6 @@ def _centroid(V, idx, start, count):
 
 
 @_jit
-def _clip_polygon(subject, n_sub, clipper, n_clip):
-    """Sutherland-Hodgman: the counter-clockwise convex ``subject`` (first ``n_sub`` rows)
-    cut to the counter-clockwise convex ``clipper``. Returns (points, count)."""
-    cap = n_sub + n_clip
-    cur = np.empty((cap, 2))
-    nxt = np.empty((cap, 2))
-    cur[:n_sub] = subject[:n_sub]
-    m = n_sub
-    dist = np.empty(cap)
-    for k in range(n_clip):
-        if m == 0:
-            break
-        ax, ay = clipper[k, 0], clipper[k, 1]
-        ex = clipper[(k + 1) % n_clip, 0] - ax
-        ey = clipper[(k + 1) % n_clip, 1] - ay
-        for i in range(m):
-            dist[i] = ey * (cur[i, 0] - ax) - ex * (cur[i, 1] - ay)
-        out = 0
-        for i in range(m):
-            j = (i + 1) % m
-            d0, d1 = dist[i], dist[j]
-            if d0 <= 0.0:
-                nxt[out] = cur[i]
-                out += 1
-            if (d0 < 0.0 and d1 > 0.0) or (d0 > 0.0 and d1 < 0.0):
-                t = d0 / (d0 - d1)
-                nxt[out, 0] = cur[i, 0] + t * (cur[j, 0] - cur[i, 0])
-                nxt[out, 1] = cur[i, 1] + t * (cur[j, 1] - cur[i, 1])
-                out += 1
-        cur, nxt = nxt, cur
-        m = out
-    return cur, m
-
-
-@_jit
-def _area_centroid(poly, m):
-    """Signed area and centroid of a polygon's first ``m`` rows, relative to its first vertex,
-    the centroid kept in the polygon's bounding box (``geometry._area_centroid_2d``)."""
-    ox, oy = poly[0, 0], poly[0, 1]
-    twice = 0.0
-    mx = 0.0
-    my = 0.0
-    lox, loy, hix, hiy = ox, oy, ox, oy
-    for i in range(m):
-        j = (i + 1) % m
-        qx, qy = poly[i, 0] - ox, poly[i, 1] - oy
-        rx, ry = poly[j, 0] - ox, poly[j, 1] - oy
-        cr = qx * ry - qy * rx
-        twice += cr
-        mx += (qx + rx) * cr
-        my += (qy + ry) * cr
-        lox, hix = min(lox, poly[i, 0]), max(hix, poly[i, 0])
-        loy, hiy = min(loy, poly[i, 1]), max(hiy, poly[i, 1])
-    safe = twice if twice != 0.0 else 1.0
-    cx = min(max(ox + mx / (3.0 * safe), lox), hix)
-    cy = min(max(oy + my / (3.0 * safe), loy), hiy)
-    return 0.5 * twice, cx, cy
-
-
-@_jit
 def _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO):
     """Step 1: the overlap as ``(V, idx, start, count, N, O, on_body, nf)``, ``nf = 0`` if none.
     Faces are flat index lists with per-face start and count.
@@ -351,7 +295,9 @@ def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     """
     r_idx, r_start, r_count = _flatten(rF, rC)
     b_idx, b_start, b_count = _flatten(bF, bC)
-    return _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO)
+    centers, area, depth, n, _, _ = _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO,
+                                          False)
+    return centers, area, depth, n
 
 
 @_jit
@@ -365,45 +311,67 @@ def rocks_elements(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, p
     ``pN`` / ``pO`` (``rock_nf[r]``), each face's vertex indices (local to the rock) at
     ``p_idx[p_fstart[f]:p_fstart[f] + p_fcount[f]]``, a rock's faces one after the other.
     """
+    centers, normals, area, depth, body, _, _ = _rocks(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, pO,
+                                                       rock_v0, rock_nv, rock_f0, rock_nf, False)
+    return centers, normals, area, depth, body
+
+
+@_jit
+def rocks_outlined(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv,
+                   rock_f0, rock_nf):
+    """``rocks_elements`` and each element's cell polygon: ``(..., cells (K, W, 3), cell_count
+    (K,))``, element ``k``'s polygon the first ``cell_count[k]`` rows of ``cells[k]``, in the
+    plane through its centre normal to its normal (``_columns``)."""
+    return _rocks(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv, rock_f0,
+                  rock_nf, True)
+
+
+@_jit
+def _rocks(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv, rock_f0, rock_nf,
+           keep):
+    """``rocks_elements``, with the cells when ``keep``."""
     r_idx, r_start, r_count = _flatten(rF, rC)
-    parts_c = []
-    parts_a = []
-    parts_d = []
-    parts_n = []
+    parts = []
     total = 0
+    width = 1
     for r in ids:
         v0, f0, nfc = rock_v0[r], rock_f0[r], rock_nf[r]
         s0 = p_fstart[f0]
         s1 = p_fstart[f0 + nfc - 1] + p_fcount[f0 + nfc - 1]
-        c, a, d, n = _pair(rV, r_idx, r_start, r_count, rN, rO, pV[v0:v0 + rock_nv[r]], p_idx[s0:s1],
-                           p_fstart[f0:f0 + nfc] - s0, p_fcount[f0:f0 + nfc], pN[f0:f0 + nfc], pO[f0:f0 + nfc])
-        parts_c.append(c)
-        parts_a.append(a)
-        parts_d.append(d)
-        parts_n.append(n)
-        total += a.shape[0]
+        part = _pair(rV, r_idx, r_start, r_count, rN, rO, pV[v0:v0 + rock_nv[r]], p_idx[s0:s1],
+                     p_fstart[f0:f0 + nfc] - s0, p_fcount[f0:f0 + nfc], pN[f0:f0 + nfc], pO[f0:f0 + nfc], keep)
+        parts.append(part)
+        total += part[1].shape[0]
+        width = max(width, part[4].shape[1])
     centers = np.empty((total, 3))
     normals = np.empty((total, 3))
     area = np.empty(total)
     depth = np.empty(total)
     body = np.empty(total, np.int64)
+    all_cells = np.zeros((total if keep else 0, width, 3))
+    all_m = np.zeros(total if keep else 0, np.int64)
     k = 0
-    for q in range(len(parts_a)):
-        m = parts_a[q].shape[0]
-        centers[k:k + m] = parts_c[q]
-        area[k:k + m] = parts_a[q]
-        depth[k:k + m] = parts_d[q]
+    for q in range(len(parts)):
+        c, a, d, n, cells, cell_count = parts[q]
+        m = a.shape[0]
+        centers[k:k + m] = c
+        area[k:k + m] = a
+        depth[k:k + m] = d
+        if keep:
+            all_cells[k:k + m, :cells.shape[1]] = cells
+            all_m[k:k + m] = cell_count
         for j in range(m):
-            normals[k + j] = parts_n[q]
+            normals[k + j] = n
             body[k + j] = ids[q]
         k += m
-    return centers, normals, area, depth, body
+    return centers, normals, area, depth, body, all_cells, all_m
 
 
 @_jit
-def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO):
-    """``pair_elements`` on flat faces."""
-    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]))
+def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, keep):
+    """``pair_elements`` on flat faces, and the cells of ``_columns``."""
+    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]), np.zeros((0, 0, 3)),
+             np.zeros(0, np.int64))
     V, idx, start, count, N, O, onb, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO,
                                                    bV, b_idx, b_start, b_count, bN, bO)
     if nf == 0:
@@ -434,15 +402,17 @@ def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, 
         dist = np.sqrt(away[0] ** 2 + away[1] ** 2 + away[2] ** 2)
         n = away / dist if dist > 0.0 else np.array([0.0, 0.0, 1.0])
 
-    centers, area, depth = _columns(V, idx, start, count, N, nf, n)
-    return centers, area, depth, n
+    centers, area, depth, cells, cell_count = _columns(V, idx, start, count, N, nf, n, keep)
+    return centers, area, depth, n, cells, cell_count
 
 
 # Long, kept whole for speed: split, its steps would allocate and return the face polygons and boxes.
 @_jit
-def _columns(V, idx, start, count, N, nf, n):
-    """Steps 3-4: the elements ``(centers (k, 3), area (k,), depth (k,))`` of the overlap (its
-    first ``nf`` faces) as columns along the unit normal ``n``."""
+def _columns(V, idx, start, count, N, nf, n, keep):
+    """Steps 3-4: the elements ``(centers (k, 3), area (k,), depth (k,), cells, cell_count)`` of
+    the overlap (its first ``nf`` faces) as columns along the unit normal ``n``. With ``keep``,
+    ``cells`` (k, W, 3) holds each element's cell polygon (first ``cell_count[k]`` rows, in
+    order) in the plane through its centre normal to ``n``; without, both are empty."""
     e1, e2 = _plane_basis(n)
     nv = V.shape[0]
     flat = np.empty((nv, 2))
@@ -463,7 +433,7 @@ def _columns(V, idx, start, count, N, nf, n):
             n_top += 1
         width = max(width, count[f])
     if n_bot == 0 or n_top == 0:
-        return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 0, 3)), np.zeros(0, np.int64)
     bottom = np.empty(n_bot, np.int64)
     top = np.empty(n_top, np.int64)
     ib = 0
@@ -495,6 +465,8 @@ def _columns(V, idx, start, count, N, nf, n):
     centers = np.empty((n_pairs, 3))
     area = np.empty(n_pairs)
     depth = np.empty(n_pairs)
+    cells = np.empty((n_pairs if keep else 0, 2 * width, 3))
+    cell_count = np.zeros(n_pairs if keep else 0, np.int64)
     k = 0
     for fb in bottom:
         for ft in top:
@@ -506,10 +478,10 @@ def _columns(V, idx, start, count, N, nf, n):
             elif n_top == 1:
                 cell, m = polys[fb], count[fb]
             else:
-                cell, m = _clip_polygon(polys[fb], count[fb], polys[ft], count[ft])
+                cell, m = clip_polygon(polys[fb], count[fb], polys[ft], count[ft])
             if m < 3:
                 continue
-            a, cx, cy = _area_centroid(cell, m)
+            a, cx, cy = area_centroid(cell, m)
             if not a > 0.0:
                 continue
             h_face = np.empty(2)
@@ -524,15 +496,36 @@ def _columns(V, idx, start, count, N, nf, n):
                 centers[k, c3] = cx * e1[c3] + cy * e2[c3] + mid * n[c3]
             area[k] = a
             depth[k] = h_face[1] - h_face[0]
+            if keep:
+                for j in range(m):
+                    for c3 in range(3):
+                        cells[k, j, c3] = cell[j, 0] * e1[c3] + cell[j, 1] * e2[c3] + mid * n[c3]
+                cell_count[k] = m
             k += 1
-    return centers[:k], area[:k], depth[:k]
+    return centers[:k], area[:k], depth[:k], cells[:k], cell_count[:k]
+
+
+@_jit
+def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
+    """Contact elements of the rover ``r*`` with the ground half-space ``z <= 0``:
+    ``(centers (k, 3), area (k,), depth (k,))``, normal +z (``geometry.ground_contact_elements``),
+    by ``_ground``."""
+    centers, area, depth, _, _ = _ground(rV, rF, rC, rN, rO, sliver_tol, False)
+    return centers, area, depth
+
+
+@_jit
+def ground_outlined(rV, rF, rC, rN, rO, sliver_tol):
+    """``ground_elements`` and each element's cell polygon: ``(..., cells (k, W, 3), cell_count
+    (k,))``, element ``k``'s polygon the first ``cell_count[k]`` rows of ``cells[k]``, on the
+    horizontal plane through its centre."""
+    return _ground(rV, rF, rC, rN, rO, sliver_tol, True)
 
 
 # Long, kept whole for speed: the fast path runs at every step on the ground; split, it would allocate per face.
 @_jit
-def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
-    """Contact elements of the rover ``r*`` with the ground half-space ``z <= 0``:
-    ``(centers (k, 3), area (k,), depth (k,))``, normal +z (``geometry.ground_contact_elements``).
+def _ground(rV, rF, rC, rN, rO, sliver_tol, keep):
+    """The elements of ``ground_elements``, and with ``keep`` their cells (else empty).
 
     The fast path when no up-facing face (``n_z > sliver_tol``) dips below the ground and
     some vertex is above it: each down-facing face cut to ``z <= 0`` is one element, its area
@@ -546,7 +539,7 @@ def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
         z_lo = min(z_lo, rV[i, 2])
         z_hi = max(z_hi, rV[i, 2])
     if z_lo >= 0.0:
-        return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 0, 3)), np.zeros(0, np.int64)
     nf = rC.shape[0]
     low = np.zeros(nf, np.bool_)
     general = z_hi <= 0.0
@@ -564,11 +557,13 @@ def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
         if z_hi > 0.0:
             V, idx, start, count, N, O, onb, n_out = _cut(rV, idx, start, count, rN, rO, onb, up, 0.0, True)
             if n_out == 0:
-                return np.zeros((0, 3)), np.zeros(0), np.zeros(0)
-        return _columns(V, idx, start, count, N, n_out, up)
+                return np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 0, 3)), np.zeros(0, np.int64)
+        return _columns(V, idx, start, count, N, n_out, up, keep)
     centers = np.empty((nf, 3))
     area = np.empty(nf)
     depth = np.empty(nf)
+    cells = np.empty((nf if keep else 0, rF.shape[1] + 1, 3))
+    cell_count = np.zeros(nf if keep else 0, np.int64)
     k = 0
     for f in range(nf):
         if not (low[f] and rN[f, 2] < -VERTICAL_TOL):
@@ -598,6 +593,14 @@ def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
                 hit_x, hit_y = ax + t * (bx - ax), ay + t * (by - ay)
             else:
                 hit_x, hit_y = ax, ay
+            if keep:
+                # The face cut to z <= 0, in order: each vertex below, then where an edge crosses.
+                if below_a:
+                    cells[k, cell_count[k], 0], cells[k, cell_count[k], 1] = ax + ox, ay + oy
+                    cell_count[k] += 1
+                if below_a != below_b:
+                    cells[k, cell_count[k], 0], cells[k, cell_count[k], 1] = hit_x + ox, hit_y + oy
+                    cell_count[k] += 1
             sx, sy = (ax, ay) if below_a else (hit_x, hit_y)
             ex, ey = (bx, by) if below_b else (hit_x, hit_y)
             if below_a and not below_b:
@@ -614,6 +617,8 @@ def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
         mx += (leave_x + enter_x) * cr
         my += (leave_y + enter_y) * cr
         if not 0.5 * twice < 0.0:  # down-facing faces run clockwise seen from above
+            if keep:
+                cell_count[k] = 0
             continue
         cx = min(max(ox + mx / (3.0 * twice), lx), hx)
         cy = min(max(oy + my / (3.0 * twice), ly), hy)
@@ -621,8 +626,10 @@ def ground_elements(rV, rF, rC, rN, rO, sliver_tol):
         centers[k, 0], centers[k, 1], centers[k, 2] = cx, cy, 0.5 * z_bot
         area[k] = -0.5 * twice
         depth[k] = -z_bot
+        if keep:
+            cells[k, :, 2] = 0.5 * z_bot
         k += 1
-    return centers[:k], area[:k], depth[:k]
+    return centers[:k], area[:k], depth[:k], cells[:k], cell_count[:k]
 
 
 @_jit

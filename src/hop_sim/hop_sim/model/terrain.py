@@ -2,8 +2,9 @@
 
 A terrain answers, for the rover hull placed in the terrain frame:
 
-- ``elements(hull)``: the contact elements (``geometry.ContactElements``) of the polygonal
-  contact model with every terrain body it overlaps; ``wrench``: their force and moment
+- ``elements(hull, outlined)``: the contact elements (``geometry.ContactElements``) of the
+  polygonal contact model with every terrain body it overlaps, with their cells for drawing
+  when ``outlined``; ``wrench``: their force and moment
   (eqs. 8-14) on the rover, in one compiled call;
 - ``gap(vertices)``: a signed separation, continuous in the pose, negative exactly when the
   rover overlaps a terrain body. Its zero crossings are the integrator's contact start and
@@ -67,7 +68,7 @@ from hop_sim.config import DEFAULTS
 from hop_sim.errors import ConfigError
 from hop_sim.model.contact import ContactParams, terrain_wrench
 from hop_sim.model.geometry import GROUND_SLIVER_TOL, ContactElements, ConvexPolyhedron, ground_contact_elements
-from hop_sim.model.overlap import overlap_vertices, rocks_elements
+from hop_sim.model.overlap import overlap_vertices, rocks_elements, rocks_outlined
 from hop_sim.model.rockfield import (DEFAULT_EMBED_FRACTION, PRESETS, SHAPES, RockFieldSpec, checked_shapes,
                                     rock_sizes)
 from hop_sim.model.rockpack import PARALLEL_TOL, HullTopology, pack_rocks, prototypes
@@ -113,8 +114,9 @@ class Terrain(Protocol):
         the ground is unbounded."""
         ...
 
-    def elements(self, hull: ConvexPolyhedron) -> ContactElements:
-        """The contact elements (eq. 8) of ``hull`` with every terrain body it overlaps."""
+    def elements(self, hull: ConvexPolyhedron, outlined: bool = False) -> ContactElements:
+        """The contact elements (eq. 8) of ``hull`` with every terrain body it overlaps; with
+        ``outlined``, each one's cell polygon too (``ContactElements.cells``)."""
         ...
 
     def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64], params: ContactParams,
@@ -162,8 +164,8 @@ class FlatTerrain:
     def size_m(self) -> float | None:
         return None
 
-    def elements(self, hull: ConvexPolyhedron) -> ContactElements:
-        return ground_contact_elements(hull, GROUND_ID)
+    def elements(self, hull: ConvexPolyhedron, outlined: bool = False) -> ContactElements:
+        return ground_contact_elements(hull, GROUND_ID, outlined)
 
     def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64], params: ContactParams,
                spin: NDArray[np.float64] = _NO_SPIN) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -280,17 +282,22 @@ class RockTerrain:
         return self.spec.size_m
 
     # --- the integrator's questions -------------------------------------------------------
-    def elements(self, hull: ConvexPolyhedron) -> ContactElements:
+    def elements(self, hull: ConvexPolyhedron, outlined: bool = False) -> ContactElements:
         """Contact elements (eq. 8) of ``hull`` (terrain frame) with the ground and every rock
         it overlaps: the rocks whose bounding boxes overlap the hull's and whose separation
         (``gap``) is negative, each decomposed as ``geometry.polyhedron_contact_elements`` does
         (compiled, all rocks in one call: ``overlap.rocks_elements``)."""
-        ground = ground_contact_elements(hull, GROUND_ID)
+        ground = ground_contact_elements(hull, GROUND_ID, outlined)
         ids = self._candidates(hull)
         if len(ids) == 0:
             return ground
-        rocks = ContactElements(*rocks_elements(*hull.arrays, ids, *self._packed(ids)))
-        return ContactElements.concatenate([p for p in (ground, rocks) if len(p)])
+        if outlined:
+            *arrays, count = rocks_outlined(*hull.arrays, ids, *self._packed(ids))
+            rocks = ContactElements(*arrays, count.astype(np.intp))
+        else:
+            rocks = ContactElements(*rocks_elements(*hull.arrays, ids, *self._packed(ids)))
+        parts = [p for p in (ground, rocks) if len(p)]
+        return ContactElements.concatenate(parts) if parts else ContactElements.empty(outlined)
 
     def wrench(self, hull: ConvexPolyhedron, state: NDArray[np.float64], params: ContactParams,
                spin: NDArray[np.float64] = _NO_SPIN) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -85,11 +85,12 @@ def contact_array(t_s: float, elements, force, moment, normal_force, friction_fo
     msg.header.stamp = stamp(t_s)
     msg.header.frame_id = TERRAIN_FRAME
     for k in range(len(elements)):
+        cell = [] if elements.cells is None else [Point(x=x, y=y, z=z) for x, y, z in elements.cell(k).tolist()]
         msg.elements.append(ContactElement(
             center=point(elements.centers[k]), normal=vector(elements.normals[k]),
             normal_force=float(normal_force[k]), friction_force=vector(friction_force[k]),
             penetration=float(elements.depth[k]), area=float(elements.area[k]),
-            terrain_body_id=int(elements.body_id[k])))
+            terrain_body_id=int(elements.body_id[k]), cell=cell))
     msg.total_force = vector(force)
     msg.total_torque = vector(moment)
     return msg
@@ -151,8 +152,9 @@ def marker(frame: str, ns: str, marker_id: int, kind: int, rgba, stamp=None) -> 
 
 def hull_marker(hull) -> Marker:
     """The rover as a triangle list in its own frame, ``base_link``, locked to it: a viewer
-    moves it with /tf, so it is published once."""
-    m = marker(BODY_FRAME, "rover", 0, Marker.TRIANGLE_LIST, (0.9, 0.6, 0.1, 1.0))
+    moves it with /tf, so it is published once. Translucent, so that the contact cells under
+    it show."""
+    m = marker(BODY_FRAME, "rover", 0, Marker.TRIANGLE_LIST, (0.9, 0.6, 0.1, 0.6))
     m.frame_locked = True
     m.scale = Vector3(x=1.0, y=1.0, z=1.0)
     vertices = hull.vertices

@@ -11,9 +11,9 @@ reads then, and the recorder's log time for messages before it); unlike a record
 view never falls back to receive time, since a simulator may start after it. The server has
 the Time capability and broadcasts each `/clock`, as foxglove_bridge does with `use_sim_time`.
 
-The node also publishes, under /rover, what `scene_markers` draws: `/rover/trail`,
-`/rover/contact_markers` and `/rover/wheels`, so `hop record` records them; they go to the
-WebSocket as they are published.
+The node also publishes, under /rover, what `scene_markers.Scene` draws: `/rover/trail`,
+`/rover/contact_markers` and `/rover/wheels`; they go to the WebSocket as they are published.
+`hop record` draws the same scene into its file itself, so it does not need them.
 
 Latched topics: DDS hands a transient_local topic's last messages to a subscriber that joins
 later; a Foxglove client that subscribes later gets the same from the `Forwarder`, which keeps
@@ -39,7 +39,6 @@ import sys
 import threading
 from collections.abc import Sequence
 
-from hop_sim import config
 from hop_sim.bag.definitions import message_definition
 from hop_sim.bag.errors import RecordingError
 from hop_sim.ros.recorder import (CLOCK_TYPE, SUBSCRIPTION_DEPTH, default_topic_filter, message_class,
@@ -48,8 +47,6 @@ from hop_sim.ros.recorder import (CLOCK_TYPE, SUBSCRIPTION_DEPTH, default_topic_
 HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 SERVER_NAME = "hop view"
-# Read from the simulator (its parameters) for the wheels' drawing; the defaults until it answers.
-SIMULATOR_PARAMETERS = ("rover.flywheels.diameter_m", "brake.pair")
 
 
 class Forwarder:
@@ -124,23 +121,20 @@ class Forwarder:
 
 class LiveView:
     """A ROS node that forwards the project's topics to a `Forwarder` as their publishers
-    appear (every ``discovery_period_s``) and publishes the trail, contact markers and wheels.
-
-    The wheels' diameter and the braked pair before the first take-off come from the
-    simulator's parameters (``SIMULATOR_PARAMETERS``) once it answers, the configuration's
-    defaults until then; each take-off's brake command names the braked pair from then on.
+    appear (every ``discovery_period_s``) and publishes the scene (`scene_markers.Scene`): the
+    trail, contact markers and wheels, the wheels as the simulator's parameters have them once
+    it answers (`scene_markers.ParameterQuery`).
     """
 
     def __init__(self, forwarder: Forwarder, *, node_name: str = "live_view",
                  discovery_period_s: float = 0.5) -> None:
         import rclpy
         import rclpy.serialization
-        from rcl_interfaces.srv import GetParameters
         from visualization_msgs.msg import Marker, MarkerArray
 
         from hop_sim.ros import names
+        from hop_sim.ros.scene_markers import SCENE_INPUTS, ParameterQuery, Scene
 
-        self._names = names
         self._serialize = rclpy.serialization.serialize_message
         self._deserialize = rclpy.serialization.deserialize_message
         self.node = rclpy.create_node(node_name)
@@ -149,12 +143,11 @@ class LiveView:
         self._subscriptions: dict[str, object] = {}
         self._skipped: set[str] = set()
         self._definitions: dict[str, str] = {}
+        self._scene = Scene()
         # The topics the view reads as well as forwards, with the type it reads them as.
-        self._readers = {(names.CLOCK, CLOCK_TYPE): self._on_clock,
-                         (names.ROVER_STATE, "hop_msgs/msg/RoverState"): self._on_state,
-                         (names.ROVER_CONTACTS, "hop_msgs/msg/ContactArray"): self._on_contacts,
-                         (names.HOP_TAKEOFF, "hop_msgs/msg/TakeoffEvent"): self._on_takeoff,
-                         (names.ROVER_MARKER, "visualization_msgs/msg/Marker"): self._on_hull}
+        self._readers = {(names.CLOCK, CLOCK_TYPE): self._on_clock}
+        for topic, type_name in SCENE_INPUTS.items():
+            self._readers[(topic, type_name)] = lambda msg, topic=topic: self._publish(self._scene.feed(topic, msg))
         self._publishers = {
             names.ROVER_TRAIL: self.node.create_publisher(Marker, names.ROVER_TRAIL, names.TRAIL_QOS),
             names.ROVER_CONTACT_MARKERS: self.node.create_publisher(
@@ -164,14 +157,10 @@ class LiveView:
                             (names.ROVER_WHEELS, names.WHEELS_QOS.depth)):
             type_name = "visualization_msgs/msg/" + self._publishers[topic].msg_type.__name__
             self.forwarder.add(topic, type_name, self._definition(type_name), keep)
-        self._trail: tuple[int, tuple[float, float, float]] | None = None
-        self._segments = 0
-        self._wheels = {"diameter_m": config.DEFAULTS["rover.flywheels.diameter_m"],
-                        "pair": config.DEFAULTS["brake.pair"], "reach_m": {}, "pair_from_takeoff": False}
-        self._parameters = self.node.create_client(GetParameters, f"{names.SIMULATOR}/get_parameters")
-        self._asked = None
+        self._parameters = ParameterQuery(
+            self.node, lambda diameter, pair: self._publish(self._scene.simulator_parameters(diameter, pair)))
         self.node.create_timer(discovery_period_s, self._discover)
-        self._publish_wheels()
+        self._publish(self._scene.wheels())
         self._discover()
 
     def _definition(self, type_name: str) -> str:
@@ -180,11 +169,7 @@ class LiveView:
         return self._definitions[type_name]
 
     def _discover(self) -> None:
-        if self._asked is None and self._parameters.service_is_ready():
-            from rcl_interfaces.srv import GetParameters
-
-            self._asked = self._parameters.call_async(GetParameters.Request(names=list(SIMULATOR_PARAMETERS)))
-            self._asked.add_done_callback(self._on_parameters)
+        self._parameters.poll()
         for topic, types in self.node.get_topic_names_and_types():
             if topic in self._subscriptions or topic in self._skipped or topic in self._publishers:
                 continue
@@ -220,63 +205,15 @@ class LiveView:
             reader(self._deserialize(data, msg_class))
         self.forwarder.log(topic, data, self._sim_ns)
 
-    def _publish(self, topic: str, msg) -> None:
-        data = self._serialize(msg)
-        self._publishers[topic].publish(data)
-        self.forwarder.log(topic, data, self._sim_ns)
+    def _publish(self, drawn) -> None:
+        for topic, msg in drawn:
+            data = self._serialize(msg)
+            self._publishers[topic].publish(data)
+            self.forwarder.log(topic, data, self._sim_ns)
 
     def _on_clock(self, msg) -> None:
         self._sim_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
         self.forwarder.time(self._sim_ns)
-
-    def _on_state(self, msg) -> None:
-        from hop_sim.ros.scene_markers import delete_all, trail_segment
-
-        t_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        p = msg.pose.position
-        here = (p.x, p.y, p.z)
-        if self._trail is not None and t_ns < self._trail[0]:
-            # Time went back: the simulation was reset; its trail starts over.
-            self._publish(self._names.ROVER_TRAIL, delete_all(ns="trail"))
-        elif self._trail is not None and here != self._trail[1]:
-            self._segments += 1
-            self._publish(self._names.ROVER_TRAIL, trail_segment(self._segments, self._trail[1], here,
-                                                                 msg.header.stamp))
-        self._trail = (t_ns, here)
-
-    def _on_contacts(self, msg) -> None:
-        from hop_sim.ros.scene_markers import contact_markers
-
-        self._publish(self._names.ROVER_CONTACT_MARKERS, contact_markers(msg))
-
-    def _on_takeoff(self, msg) -> None:
-        self._wheels["pair_from_takeoff"] = True
-        if msg.command.wheel_pair != self._wheels["pair"]:
-            self._wheels["pair"] = msg.command.wheel_pair
-            self._publish_wheels()
-
-    def _on_hull(self, msg) -> None:
-        from hop_sim.ros.scene_markers import hull_reach_m
-
-        self._wheels["reach_m"] = hull_reach_m([(q.x, q.y, q.z) for q in msg.points])
-        self._publish_wheels()
-
-    def _on_parameters(self, future) -> None:
-        response = future.result()
-        if response is None or len(response.values) != len(SIMULATOR_PARAMETERS):
-            return
-        diameter, pair = response.values
-        if diameter.double_value > 0.0:
-            self._wheels["diameter_m"] = diameter.double_value
-        if pair.string_value and not self._wheels["pair_from_takeoff"]:
-            self._wheels["pair"] = pair.string_value
-        self._publish_wheels()
-
-    def _publish_wheels(self) -> None:
-        from hop_sim.ros.scene_markers import wheel_markers
-
-        w = self._wheels
-        self._publish(self._names.ROVER_WHEELS, wheel_markers(w["pair"], w["diameter_m"], w["reach_m"]))
 
     def close(self) -> None:
         self.node.destroy_node()

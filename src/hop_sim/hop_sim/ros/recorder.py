@@ -7,6 +7,12 @@ current chunk every `flush_period_s` (0.5 s), so a SIGKILL loses at most the las
 plus up to `clock_wait_s` for messages held while the time base is undecided at the start.
 SIGINT / SIGTERM write the full summary.
 
+The scene: when the recording wants the topics `scene_markers.Scene` draws (`/rover/trail`,
+`/rover/contact_markers`, `/rover/wheels`: the default topics do), the recorder draws them
+itself from the messages it receives, each written at the log time of the message it came
+from, so a file opened in Foxglove shows what `hop view` shows whether or not a view ran. It
+then records those topics from no other publisher (a running view publishes the same).
+
 rclpy, and `names` which loads it, are imported where ROS starts: `hop` builds its parser from
 `add_arguments` without rclpy, so `hop doctor` can still report an rclpy that does not load.
 """
@@ -71,7 +77,8 @@ class Recorder:
     the node looks at the graph and subscribes (raw) to each wanted topic that has a
     publisher, requesting reliable / transient_local only when every publisher offers it
     (rosbag2's rule: it then connects to all publishers and receives latched messages).
-    `/clock` is always subscribed for the time base, and written only when wanted.
+    `/clock` is always subscribed for the time base, and written only when wanted; so are
+    the scene's inputs when its drawings are wanted (module docstring).
     """
 
     def __init__(self, recording: McapRecording, topics: Sequence[str] | None = None, *,
@@ -82,8 +89,10 @@ class Recorder:
         from rosgraph_msgs.msg import Clock
 
         from hop_sim.ros.names import CLOCK
+        from hop_sim.ros.scene_markers import SCENE_INPUTS, SCENE_OUTPUTS
 
         self._deserialize = rclpy.serialization.deserialize_message
+        self._serialize = rclpy.serialization.serialize_message
         self._clock_type = Clock
         self._clock_topic = CLOCK
         self.node = rclpy.create_node(node_name)
@@ -96,7 +105,12 @@ class Recorder:
         self._definitions: dict[str, str] = {}
         self._warned_late_clock = False
         self._clock_subscribed = False
+        self._classes: dict[str, type] = {}
         self.recording.metadata["recorder"] = f"hop_sim {hop_sim.__version__}"
+        self._scene_inputs, self._scene_outputs = SCENE_INPUTS, SCENE_OUTPUTS
+        self._scene = self._scene_parameters = None
+        if any(self._wants(topic) for topic in SCENE_OUTPUTS):
+            self._start_scene()
         self.node.create_timer(discovery_period_s, self._discover)
         self.node.create_timer(flush_period_s, self._flush)
         self._discover()
@@ -107,12 +121,38 @@ class Recorder:
     def _is_clock(self, topic: str, type_name: str) -> bool:
         return (topic, type_name) == (self._clock_topic, CLOCK_TYPE)
 
+    def _start_scene(self) -> None:
+        from rclpy.qos import QoSProfile
+
+        from hop_sim.ros import names
+        from hop_sim.ros.scene_markers import ParameterQuery, Scene
+
+        self._scene = Scene()
+        offers = {names.ROVER_TRAIL: names.TRAIL_QOS, names.ROVER_WHEELS: names.WHEELS_QOS,
+                  names.ROVER_CONTACT_MARKERS: QoSProfile(depth=names.CONTACT_MARKERS_DEPTH)}
+        for topic, type_name in self._scene_outputs.items():
+            if self._wants(topic):
+                self._definitions.setdefault(type_name, message_definition(type_name))
+                self.recording.add_topic(topic, type_name, self._definitions[type_name], [offered_qos(offers[topic])])
+                self._recorded.add(topic)
+                self._classes[topic] = message_class(type_name)
+        # Drawn before the first message; written with it.
+        self._scene_pending = self._scene.wheels()
+        self._scene_parameters = ParameterQuery(
+            self.node, lambda diameter, pair: self._scene_pending.extend(self._scene.simulator_parameters(diameter,
+                                                                                                          pair)))
+
     def _discover(self) -> None:
+        if self._scene_parameters is not None:
+            self._scene_parameters.poll()
         for topic, types in self.node.get_topic_names_and_types():
             record = self._wants(topic)
             if topic in self._subscriptions or topic in self._skipped:
                 continue
-            if not (record or self._is_clock(topic, types[0])):
+            if self._scene is not None and topic in self._scene_outputs:
+                continue                    # drawn here
+            drawn_from = self._scene is not None and self._scene_inputs.get(topic) == types[0]
+            if not (record or drawn_from or self._is_clock(topic, types[0])):
                 continue
             offers = [info.qos_profile for info in self.node.get_publishers_info_by_topic(topic)]
             if offers:
@@ -124,7 +164,7 @@ class Recorder:
         if len(types) > 1:
             logger.warning(f"{topic} has several types {types}; recording {type_name}")
         try:
-            msg_class = message_class(type_name)
+            msg_class = self._classes[topic] = message_class(type_name)
             if record:
                 if type_name not in self._definitions:
                     self._definitions[type_name] = message_definition(type_name)
@@ -159,7 +199,17 @@ class Recorder:
 
     def _write(self, stamped: list[tuple[Held, int]]) -> None:
         for held, log_ns in stamped:
-            self.recording.write(held.topic, held.data, log_ns, held.receive_ns)
+            if held.topic in self._recorded:
+                self.recording.write(held.topic, held.data, log_ns, held.receive_ns)
+            if self._scene is not None and held.topic in self._scene_inputs:
+                self._draw(held, log_ns)
+
+    def _draw(self, held: Held, log_ns: int) -> None:
+        msg = self._deserialize(held.data, self._classes[held.topic])
+        drawn, self._scene_pending = self._scene_pending + self._scene.feed(held.topic, msg), []
+        for topic, drawing in drawn:
+            if topic in self._recorded:
+                self.recording.write(topic, self._serialize(drawing), log_ns, held.receive_ns)
 
     def _flush(self) -> None:
         self._write(self._time.tick(time.time_ns(), self._clock_subscribed))

@@ -6,12 +6,20 @@ what the live view showed.
 - ``trail_segment``: one LINE_LIST segment (namespace ``trail``, a new id each) from the
   previous CoM to the new one, in ``terrain``; every message is two points, whatever the
   length of the trail.
-- ``contact_markers``: per contact element a thin square of the element's area A_k centred
-  on its centre and normal to its normal, and an arrow of its force F_n n + F_t. The contact
-  model (paper eqs. 8-14) integrates over polygons it does not publish: the square stands for
-  the element, same area, place and orientation, not its shape.
+- ``contact_markers``: the contact elements' cells (the polygons of area A_k of paper eq. 8
+  that the simulator publishes with each element), filled (one TRIANGLE_LIST) and outlined
+  (one LINE_LIST), and per element an arrow of its force F_n n + F_t. A cell lies in the plane
+  through its element's centre, inside the overlap, within a penetration depth (micrometres)
+  of the terrain's surface: it is drawn ``CELL_LIFT_M`` out along its normal so that it shows
+  above the terrain through the translucent hull. An element published without its cell (a
+  recording made before cells were published) is drawn as a thin square of its area, centred
+  on its centre and normal to its normal.
 - ``wheel_markers``: a disc (CYLINDER, z along the spin axis) in each flywheel frame, the
   braked pair in a highlight colour.
+
+``Scene`` turns the simulator's messages into these, in order: the live view publishes what
+it returns, and the recorder writes the same into its file at the log time of the message it
+came from, so a recording shows what the live view showed whether or not a view ran.
 
 Frames: ``terrain`` (z up) and the rover's frames of ``convert``; quaternions (x, y, z, w).
 """
@@ -23,6 +31,8 @@ from geometry_msgs.msg import Point, Vector3
 from numpy.typing import NDArray
 from visualization_msgs.msg import Marker, MarkerArray
 
+from hop_sim import config
+from hop_sim.ros import names
 from hop_sim.ros.convert import TERRAIN_FRAME, WHEEL_FRAMES, marker, point, quaternion
 
 TRAIL_NS = "trail"
@@ -30,6 +40,9 @@ ELEMENT_NS, FORCE_NS = "contact_elements", "contact_forces"
 WHEEL_NS = "flywheels"
 TRAIL_WIDTH_M = 0.004
 ELEMENT_THICKNESS_M = 0.0005
+CELL_LIFT_M = 0.0005
+CELL_COLOUR, CELL_EDGE_COLOUR = (0.2, 0.9, 0.3, 0.8), (0.05, 0.35, 0.1, 1.0)
+CELL_EDGE_WIDTH_M = 0.0008
 # Forces on the rover span from its weight in milligravity (~1e-3 N) to the brake's reaction
 # (~10 N): one fixed scale would hide one end. The largest element force of each contact set
 # is drawn this long, the others in proportion (``force_scale_m_per_n``).
@@ -102,19 +115,44 @@ def force_scale_m_per_n(forces_n) -> float:
     return LONGEST_ARROW_M / largest if largest > 0.0 else 0.0
 
 
+def cell_markers(cells, normals, stamp) -> list[Marker]:
+    """The cells (each (m, 3), m >= 3, terrain frame) lifted along their ``normals``: the faces
+    as one TRIANGLE_LIST (a fan per cell, both windings, so it shows from either side) and the
+    edges as one LINE_LIST, ids 0 and 1 in ``ELEMENT_NS``."""
+    faces = marker(TERRAIN_FRAME, ELEMENT_NS, 0, Marker.TRIANGLE_LIST, CELL_COLOUR, stamp)
+    faces.scale = Vector3(x=1.0, y=1.0, z=1.0)
+    edges = marker(TERRAIN_FRAME, ELEMENT_NS, 1, Marker.LINE_LIST, CELL_EDGE_COLOUR, stamp)
+    edges.scale.x = CELL_EDGE_WIDTH_M
+    for cell, normal in zip(cells, normals):
+        corners = [point(c) for c in np.asarray(cell) + CELL_LIFT_M * np.asarray(normal)]
+        for j in range(1, len(corners) - 1):
+            faces.points += [corners[0], corners[j], corners[j + 1], corners[0], corners[j + 1], corners[j]]
+        for j, corner in enumerate(corners):
+            edges.points += [corner, corners[(j + 1) % len(corners)]]
+    return [faces, edges]
+
+
 def contact_markers(contacts) -> MarkerArray:
     """The contact set of a ContactArray as markers: DELETEALL (the element count changes from
-    one set to the next; an empty set clears the view), then per element its square (id k in
-    ``ELEMENT_NS``) and its force arrow (id k in ``FORCE_NS``)."""
+    one set to the next; an empty set clears the view), the cells (``cell_markers``), a square
+    (ids 2 on in ``ELEMENT_NS``) for each element without a cell, and per element its force
+    arrow (id k in ``FORCE_NS``)."""
     stamp = contacts.header.stamp
     forces = element_forces(contacts)
     scale = force_scale_m_per_n(forces)
     out = MarkerArray(markers=[delete_all(ns=ELEMENT_NS)])
+    cells, cell_normals = [], []
     for k, (e, f) in enumerate(zip(contacts.elements, forces)):
         center = (e.center.x, e.center.y, e.center.z)
         normal = (e.normal.x, e.normal.y, e.normal.z)
-        out.markers.append(element_square(center, normal, e.area, stamp, k))
+        if len(e.cell) >= 3:
+            cells.append([(q.x, q.y, q.z) for q in e.cell])
+            cell_normals.append(normal)
+        else:
+            out.markers.append(element_square(center, normal, e.area, stamp, 2 + k))
         out.markers.append(force_arrow(center, f, scale, stamp, k))
+    if cells:
+        out.markers += cell_markers(cells, cell_normals, stamp)
     return out
 
 
@@ -141,3 +179,96 @@ def wheel_markers(braked_pair: str, diameter_m: float, reach_m: dict[str, float]
         m.scale = Vector3(x=diameter_m, y=diameter_m, z=WHEEL_THICKNESS_M)
         out.markers.append(m)
     return out
+
+
+# What the scene reads (topic: type) and what it draws (topic: (type, QoS depth kept)).
+SCENE_INPUTS = {names.ROVER_STATE: "hop_msgs/msg/RoverState", names.ROVER_CONTACTS: "hop_msgs/msg/ContactArray",
+                names.HOP_TAKEOFF: "hop_msgs/msg/TakeoffEvent", names.ROVER_MARKER: "visualization_msgs/msg/Marker"}
+SCENE_OUTPUTS = {names.ROVER_TRAIL: "visualization_msgs/msg/Marker",
+                 names.ROVER_CONTACT_MARKERS: "visualization_msgs/msg/MarkerArray",
+                 names.ROVER_WHEELS: "visualization_msgs/msg/MarkerArray"}
+# The simulator parameters the wheels are drawn with, until a take-off names the braked pair.
+SIMULATOR_PARAMETERS = ("rover.flywheels.diameter_m", "brake.pair")
+
+
+class Scene:
+    """The trail, contact markers and wheels of a stream of the simulator's messages.
+
+    ``feed(topic, msg)`` takes a message of ``SCENE_INPUTS`` and returns the ``(topic, msg)``
+    pairs to publish: a trail segment per state that moved (a DELETEALL when time goes back,
+    after a reset), the contact markers per ContactArray, the wheels when the hull arrives
+    (they sit on it) or a take-off brakes another pair. ``wheels`` is the wheels as they are
+    now, to publish first; ``simulator_parameters`` sets the wheel diameter and, before any
+    take-off, the braked pair, from the simulator's parameters (defaults until then).
+    """
+
+    def __init__(self) -> None:
+        self._trail: tuple[int, tuple[float, float, float]] | None = None
+        self._segments = 0
+        self._diameter_m = config.DEFAULTS["rover.flywheels.diameter_m"]
+        self._pair = config.DEFAULTS["brake.pair"]
+        self._pair_from_takeoff = False
+        self._reach_m: dict[str, float] = {}
+
+    def wheels(self) -> list[tuple[str, MarkerArray]]:
+        return [(names.ROVER_WHEELS, wheel_markers(self._pair, self._diameter_m, self._reach_m))]
+
+    def simulator_parameters(self, diameter_m: float, pair: str) -> list[tuple[str, MarkerArray]]:
+        if diameter_m > 0.0:
+            self._diameter_m = diameter_m
+        if pair and not self._pair_from_takeoff:
+            self._pair = pair
+        return self.wheels()
+
+    def feed(self, topic: str, msg) -> list[tuple[str, object]]:
+        if topic == names.ROVER_STATE:
+            return self._state(msg)
+        if topic == names.ROVER_CONTACTS:
+            return [(names.ROVER_CONTACT_MARKERS, contact_markers(msg))]
+        if topic == names.HOP_TAKEOFF:
+            self._pair_from_takeoff = True
+            if msg.command.wheel_pair == self._pair:
+                return []
+            self._pair = msg.command.wheel_pair
+            return self.wheels()
+        if topic == names.ROVER_MARKER:
+            self._reach_m = hull_reach_m([(q.x, q.y, q.z) for q in msg.points])
+            return self.wheels()
+        return []
+
+    def _state(self, msg) -> list[tuple[str, Marker]]:
+        t_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        p = msg.pose.position
+        here = (p.x, p.y, p.z)
+        out = []
+        if self._trail is not None and t_ns < self._trail[0]:
+            out.append((names.ROVER_TRAIL, delete_all(ns=TRAIL_NS)))
+        elif self._trail is not None and here != self._trail[1]:
+            self._segments += 1
+            out.append((names.ROVER_TRAIL, trail_segment(self._segments, self._trail[1], here, msg.header.stamp)))
+        self._trail = (t_ns, here)
+        return out
+
+
+class ParameterQuery:
+    """Asks the simulator for ``SIMULATOR_PARAMETERS`` once it answers (``poll`` from a timer)
+    and hands the values to ``on_answer(diameter_m, pair)``."""
+
+    def __init__(self, node, on_answer) -> None:
+        from rcl_interfaces.srv import GetParameters
+
+        self._request = GetParameters.Request(names=list(SIMULATOR_PARAMETERS))
+        self._client = node.create_client(GetParameters, f"{names.SIMULATOR}/get_parameters")
+        self._on_answer = on_answer
+        self._asked = None
+
+    def poll(self) -> None:
+        if self._asked is None and self._client.service_is_ready():
+            self._asked = self._client.call_async(self._request)
+            self._asked.add_done_callback(self._answered)
+
+    def _answered(self, future) -> None:
+        response = future.result()
+        if response is not None and len(response.values) == len(SIMULATOR_PARAMETERS):
+            diameter, pair = response.values
+            self._on_answer(diameter.double_value, pair.string_value)

@@ -220,7 +220,7 @@ class SimulatorNode(Node):
         self._phase = phase
         self._snapshot = (t, y, phase)
         wheels = self.wheels.relative_speeds(t) if self.wheels is not None else np.zeros(6)
-        elements, force, moment, fn, ft = self.simulation.contact_state(y) if gap < 0.0 else _NO_CONTACT
+        elements, force, moment, fn, ft = self.simulation.contact_state(y, outlined=True) if gap < 0.0 else _NO_CONTACT
         self.pub_clock.publish(Clock(clock=convert.stamp(t)))
         state = convert.rover_state(t, y, wheels, len(elements), phase, self.simulation.gravity.spin_rad_s)
         self.pub_state.publish(state)

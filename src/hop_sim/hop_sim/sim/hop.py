@@ -252,10 +252,11 @@ class HopSimulation:
     def placed_hull(self, y: NDArray[np.float64]) -> ConvexPolyhedron:
         return self.hull.moved(rotation_matrix(y[6:10]), np.asarray(y[0:3], dtype=float))
 
-    def contact_state(self, y: NDArray[np.float64]):
-        """(elements, force, moment about the CoM, normal forces, friction forces), terrain frame."""
+    def contact_state(self, y: NDArray[np.float64], outlined: bool = False):
+        """(elements, force, moment about the CoM, normal forces, friction forces), terrain frame;
+        the elements with their cells when ``outlined``."""
         rot = rotation_matrix(y[6:10])
-        elements = self.terrain.elements(self.hull.moved(rot, y[0:3]))
+        elements = self.terrain.elements(self.hull.moved(rot, y[0:3]), outlined)
         if len(elements) == 0:
             zero = np.zeros(3)
             return elements, zero, zero, np.zeros(0), np.zeros((0, 3))
