@@ -44,6 +44,9 @@ def test_planned_speed_lands_at_the_target_by_eq_31():
 @pytest.mark.parametrize("distance, match", [
     (-1.0, "must be > 0"), (0.0, "must be > 0"), (math.nan, "finite"), (math.inf, "finite"),
     (1e7, "exceeds beta_max"),
+    # Once answered with beta = 0 and success: a hop too short to leave the rest speed.
+    (5e-324, r"needs a take-off at 0 m/s, below 0.0001 m/s .*too short for a hop"),
+    (1e-6, r"needs a take-off at 1.\d+e-05 m/s, below 0.0001 m/s"),
 ])
 def test_requests_the_planner_cannot_meet_say_why(distance, match):
     with pytest.raises(PlanError, match=match):

@@ -69,14 +69,15 @@ def test_the_shooting_method_gives_eq_31s_beta_in_uniform_gravity(stack, process
 
 def test_bad_requests_answer_false_with_a_reason_and_the_node_keeps_serving(stack, processes):
     replies = _client(stack, processes, "plan", "-1", "plan", "nan", "plan", "inf", "plan", "1e9",
-                      "method", "bogus", "plan", "0.5")
+                      "method", "bogus", "plan", "5e-324", "plan", "0.5")
     bad, good = replies[:-1], replies[-1]
-    assert [r["success"] for r in bad] == [False] * 5
+    assert [r["success"] for r in bad] == [False] * 6
     assert "must be a finite number > 0" in bad[0]["reason"]
     assert "must be a finite number > 0" in bad[1]["reason"]
     assert "must be a finite number > 0" in bad[2]["reason"]
     assert "exceeds beta_max" in bad[3]["reason"]
     assert "available methods" in bad[4]["reason"]
+    assert "too short for a hop" in bad[5]["reason"]
     assert good["success"], good["reason"]
 
 

@@ -123,7 +123,7 @@ KEYS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "start.clearance_m": ("placed: height above the first terrain body under it (m), >= 0", _POSITIVE),
     "integrator.method": ("stiff solver of solve_ivp: LSODA, BDF or Radau", _ANY),
     "integrator.rtol": ("relative tolerance of the integrator, in [1e-14, 1e-3]", (1e-14, 1e-3)),
-    "integrator.atol_scale": ("factor on every absolute tolerance, > 0", _POSITIVE),
+    "integrator.atol_scale": ("factor on every absolute tolerance, in (0, 1e4]", (0.0, 1e4)),
     "integrator.max_step_s": ("largest integrator step (s); 0 unlimited", _POSITIVE),
     "integrator.max_rhs_evaluations": ("right-hand-side evaluations after which a hop counts as stalled, >= 1",
                                        (1.0, float(2**63 - 1))),

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hop_sim.errors import NO_VALUE, ConfigError
+from hop_sim.errors import NO_VALUE, ConfigError, SimulationError
 from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 from hop_sim.model.contact import ContactParams
 from hop_sim.model.flywheel import BrakeCommand, FlywheelSet
@@ -25,6 +25,7 @@ from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.sim.hop import HopResult, HopSettings, HopSimulation, IntegratorSettings
 from hop_sim.sim.placement import placed_state, settled_state
+from hop_sim.sim.validity import rest_problem
 
 
 def rover_from_config(cfg: dict[str, Any]) -> RoverModel:
@@ -127,6 +128,45 @@ class Scenario:
             y[2] += probe
         return at_rest(y, sim.gravity)
 
+    def rest_at(self, x_m: float, y_m: float, yaw_rad: float) -> NDArray[np.float64]:
+        """The rover at rest at (x, y), turned by ``yaw`` (taken modulo a turn) about +z: resting
+        on flat ground (``resting_state``), settled on a rock field (``placement.settled_state``).
+        Raises ``ConfigError`` for a position the terrain cannot take, ``SimulationError`` if the
+        rover finds no rest there."""
+        yaw = math.remainder(yaw_rad, math.tau) if math.isfinite(yaw_rad) else yaw_rad
+        if self.simulation.terrain.is_flat:
+            if not all(math.isfinite(v) for v in (x_m, y_m, yaw)):
+                raise ConfigError("start", [x_m, y_m, yaw_rad], "x, y and yaw must be finite")
+            return self.resting_state(x_m, y_m, yaw)
+        state = settled_state(self.simulation, x_m, y_m, yaw)
+        problem = rest_problem(self.simulation.terrain.elements(self.simulation.placed_hull(state)).depth)
+        if problem is not None:
+            raise SimulationError(problem)
+        return state
+
+    def free_state(self, x_m: float, y_m: float, z_m: float, yaw_rad: float) -> NDArray[np.float64]:
+        """The rover level at (x, y, z), turned by ``yaw``, at rest in the frame, to fall from
+        there. Raises ``ConfigError`` (key ``z``) for a ``z`` that is not finite, that puts the
+        hull deeper into the terrain than the elastic layer (``contact.layer_thickness_m``), or so
+        high that the fall would outlast ``hop.max_time_s``."""
+        if not all(math.isfinite(v) for v in (x_m, y_m, z_m, yaw_rad)):
+            raise ConfigError("position", [x_m, y_m, z_m, yaw_rad], "x, y, z and yaw must be finite")
+        sim = self.simulation
+        y = self.resting_state(x_m, y_m, math.remainder(yaw_rad, math.tau))
+        y[2] = z_m
+        gap, layer = sim.gap(y), sim.contact.layer_thickness_m
+        if -gap > layer:
+            raise ConfigError("z", z_m, f"puts the rover {-gap:.4g} m into the terrain, deeper than its elastic "
+                              f"layer ({layer:g} m); place it higher, or let it settle")
+        # The gap is exact near the terrain only; far above it, the height over the highest rock near.
+        r = sim.hull_radius_m
+        drop = max(gap, z_m - r - sim.terrain.top_height_near(x_m, y_m, r), 0.0)
+        down = -float(effective_acceleration(sim.gravity, y[0:3])[2])
+        if down > 0.0 and math.sqrt(2.0 * drop / down) > sim.hop.max_time_s:
+            raise ConfigError("z", z_m, f"is {drop:.4g} m above the terrain: the fall would take "
+                              f"{math.sqrt(2.0 * drop / down):.4g} s, longer than hop.max_time_s = {sim.hop.max_time_s:g} s")
+        return y
+
     def start_state(self) -> NDArray[np.float64]:
         """The configured start (``start.placement``): ``settled``, resting on flat ground or
         settled at rest on the rocks; ``placed``, level and lowered to ``start.clearance_m``
@@ -136,9 +176,7 @@ class Scenario:
         x, y, yaw = cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"]
         if cfg["start.placement"] == "placed":
             return placed_state(self.simulation, x, y, yaw, cfg["start.clearance_m"])
-        if not self.simulation.terrain.is_flat:
-            return settled_state(self.simulation, x, y, yaw)
-        return self.resting_state(x, y, yaw)
+        return self.rest_at(x, y, yaw)
 
     def run(self, follow: str = "takeoff") -> HopResult:
         return self.simulation.run(self.start_state(), self.brake, t0=0.0, follow=follow)
@@ -164,12 +202,38 @@ def build(cfg: dict[str, Any]) -> Scenario:
     except GeometryError as exc:  # a hull RoverModel accepted but the contact geometry cannot use
         raise ConfigError("rover.vertices_m", NO_VALUE, str(exc)) from None
     _check_start(cfg)
+    _check_rest_possible(cfg, simulation)
     return Scenario(config=cfg, simulation=simulation, brake=brake)
 
 
 def build_simulation(cfg: dict[str, Any]) -> HopSimulation:
     """The simulation of ``build(cfg)`` alone (what a worker process rebuilds from a configuration)."""
     return build(cfg).simulation
+
+
+def _check_rest_possible(cfg: dict[str, Any], sim: HopSimulation) -> None:
+    """The rover can rest at its start: wherever its hull reaches (one hull radius around the
+    start), gravity less the centrifugal term of a spinning frame presses it down, and friction
+    (``contact.friction_mu``) can hold what pulls it sideways. On a body that spins faster (or at
+    a point of it where the spin wins), the rover would leave its start with no hop at all; the
+    planner answers such a body itself (``PlanError``)."""
+    gravity = sim.gravity
+    if not np.any(gravity.spin_rad_s):
+        return
+    start = np.array([cfg["start.x_m"], cfg["start.y_m"], 0.0])
+    reach = sim.hull_radius_m
+    mu = sim.contact.friction_mu
+    for offset in ((0, 0, 0), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0)):
+        a = effective_acceleration(gravity, start + reach * np.array(offset, dtype=float))
+        down, sideways = -float(a[2]), float(np.hypot(a[0], a[1]))
+        if down > 0.0 and sideways <= mu * down:
+            continue
+        key = "gravity.latitude_deg" if cfg["gravity.body"] != "none" else "gravity.spin_period_s"
+        why = (f"the centrifugal term exceeds gravity ({-down:.3g} m/s^2 up)" if not down > 0.0 else
+               f"gravity less the centrifugal term pulls {sideways:.3g} m/s^2 sideways and only {down:.3g} m/s^2 "
+               f"down, more than friction (mu = {mu:g}) holds")
+        raise ConfigError(key, cfg[key], f"the body's spin throws the rover off its start: within {reach:.3g} m of "
+                          f"it {why}; nothing rests there")
 
 
 def _check_start(cfg: dict[str, Any]) -> None:

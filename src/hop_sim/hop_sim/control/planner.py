@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from hop_sim.config import DEFAULTS
 from hop_sim.errors import HopError
 from hop_sim.model.gravity import GravityModel
 from hop_sim.sim.ballistic import effective_acceleration, fly
@@ -79,6 +80,11 @@ def calibrate(v_h_m_s: float, beta_trial_rad_s2: float, theta_h_rad: float, x_m:
     return Calibration(v_h_m_s / beta_trial_rad_s2, theta_h_rad, x_m, y_m, beta_trial_rad_s2, z_m)
 
 
+# A plan slower than this at take-off is no hop: it is the speed below which the simulation
+# counts the rover at rest (``hop.settle_speed_m_s``).
+MIN_TAKEOFF_SPEED_M_S = DEFAULTS["hop.settle_speed_m_s"]
+
+
 def _check_target(target_distance_m: float) -> None:
     if not math.isfinite(target_distance_m):
         raise PlanError(f"target_distance = {target_distance_m!r}: must be a finite number")
@@ -87,7 +93,11 @@ def _check_target(target_distance_m: float) -> None:
 
 
 def _check_beta(beta: float, target_distance_m: float, beta_max_rad_s2: float, omega_f0_rad_s: float,
-                t_c_s: float) -> None:
+                t_c_s: float, k_m_s: float) -> None:
+    if not k_m_s * beta >= MIN_TAKEOFF_SPEED_M_S:
+        raise PlanError(f"target_distance = {target_distance_m!r} m needs a take-off at {k_m_s * beta:.3g} m/s, "
+                        f"below {MIN_TAKEOFF_SPEED_M_S:g} m/s (the speed the rover counts as at rest): too short "
+                        "for a hop")
     if beta > beta_max_rad_s2:
         raise PlanError(f"beta = {beta:.4g} rad/s^2 needed for {target_distance_m:g} m exceeds "
                         f"beta_max = {beta_max_rad_s2:g} rad/s^2")
@@ -110,7 +120,7 @@ def plan_hop(target_distance_m: float, calibration: Calibration, g_m_s2: float,
     _check_target(target_distance_m)
     v_h = _eq31_speed(target_distance_m, calibration.theta_h_rad, g_m_s2)
     beta = v_h / calibration.k_m_s
-    _check_beta(beta, target_distance_m, beta_max_rad_s2, omega_f0_rad_s, t_c_s)
+    _check_beta(beta, target_distance_m, beta_max_rad_s2, omega_f0_rad_s, t_c_s, calibration.k_m_s)
     return Plan(beta, v_h, calibration.theta_h_rad, 2.0 * v_h * math.sin(calibration.theta_h_rad) / g_m_s2)
 
 
@@ -191,7 +201,7 @@ def plan_hop_shooting(target_distance_m: float, calibration: Calibration, gravit
     if end is None or abs(end.distance_m - target_distance_m) > 1e-6 * target_distance_m:
         raise PlanError(f"no hop along this heading lands at {target_distance_m:g} m: the range jumps "
                         f"near beta = {beta:.4g} rad/s^2")
-    _check_beta(beta, target_distance_m, beta_max_rad_s2, omega_f0_rad_s, t_c_s)
+    _check_beta(beta, target_distance_m, beta_max_rad_s2, omega_f0_rad_s, t_c_s, k)
     return Plan(beta, k * beta, theta, end.flight_time_s)
 
 

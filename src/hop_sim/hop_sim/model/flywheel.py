@@ -84,7 +84,8 @@ class FlywheelSet:
                            strict=True, unit=" (m)")
         object.__setattr__(self, "mass_kg", mass)
         object.__setattr__(self, "diameter_m", diameter)
-        object.__setattr__(self, "spin_inertia_kg_m2", mass * (0.5 * diameter) ** 2)
+        # A product, not a power: beyond the float range it is inf (refused by the rover), not OverflowError.
+        object.__setattr__(self, "spin_inertia_kg_m2", mass * (0.5 * diameter) * (0.5 * diameter))
 
     @property
     def total_mass_kg(self) -> float:

@@ -98,9 +98,13 @@ class RockFieldSpec:
             raise ConfigError("terrain.embed_fraction", f, "must be a number in [0, 1)")
         object.__setattr__(self, "embed_fraction", float(f))
         object.__setattr__(self, "shapes", checked_shapes(self.shapes))
-        if not 1 <= self.count <= _MAX_ROCKS:
+        per_side = self.size_m / self.d_mid_m
+        if not 0.5 <= per_side <= 2.0 * math.sqrt(_MAX_ROCKS) or not 1 <= self.count <= _MAX_ROCKS:
+            count = per_side * per_side     # inf rather than OverflowError beyond the float range
+            digits = 2.0 * (math.log10(self.size_m) - math.log10(self.d_mid_m))
+            shown = f"{count:.4g}" if math.isfinite(count) else f"about 10^{digits:.0f}"
             raise ConfigError("terrain.size_m", self.size_m,
-                              f"gives {self.count} rocks of {self.d_min_m:g}-{self.d_max_m:g} m (eq. 19); "
+                              f"gives {shown} rocks of {self.d_min_m:g}-{self.d_max_m:g} m (eq. 19); "
                               f"must give 1 to {_MAX_ROCKS}")
 
     @property

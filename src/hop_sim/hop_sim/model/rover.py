@@ -88,6 +88,7 @@ class RoverModel:
         offset = _array("rover.com_offset_m", self.com_offset_m, (3,), "3 finite numbers (m)")
         hull_vertices = vertices - offset
         self._check_com_inside(hull_vertices, offset)
+        self._check_wheels_fit(hull_vertices)
         inertia = self._inertia(mass, hull_vertices, offset)
         for name, arr in (("hull_vertices", hull_vertices), ("inertia", inertia),
                           ("inertia_inv", np.linalg.inv(inertia))):
@@ -139,6 +140,14 @@ class RoverModel:
         if np.any(hull.equations[:, 3] > _REL_TOL * size):
             raise ConfigError("rover.com_offset_m", offset.tolist(),
                               "must lie inside the hull of rover.vertices_m")
+
+    def _check_wheels_fit(self, hull_vertices: NDArray[np.float64]) -> None:
+        # Each wheel's disc lies in the plane of two body axes: it fits in the hull's box only
+        # if its diameter is at most the hull's narrowest width along the body axes.
+        narrowest = float(np.ptp(hull_vertices, axis=0).min())
+        if self.flywheels.diameter_m > narrowest * (1.0 + _REL_TOL):
+            raise ConfigError("rover.flywheels.diameter_m", self.flywheels.diameter_m,
+                              f"must fit in the hull: at most its narrowest width, {narrowest:g} m")
 
     def _inertia(self, mass: float, hull_vertices: NDArray[np.float64],
                  offset: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -511,15 +511,12 @@ class SimulatorNode(Node):
             if request.reset:
                 y = self.scenario.start_state()
             else:
-                x, y_m, yaw = request.position.x, request.position.y, request.yaw
-                if not all(np.isfinite([x, y_m, yaw])):
-                    raise Refused(Result.RESULT_OPERATION_FAILED, "position and yaw must be finite")
+                p = request.position
                 try:
-                    y = self.scenario.resting_state(x, y_m, yaw)
-                except ValueError as exc:
+                    y = (self.scenario.rest_at(p.x, p.y, request.yaw) if request.settle
+                         else self.scenario.free_state(p.x, p.y, p.z, request.yaw))
+                except (ValueError, SimulationError) as exc:
                     raise Refused(Result.RESULT_OPERATION_FAILED, str(exc).splitlines()[0]) from None
-                if not request.settle:
-                    y[2] = request.position.z
             self._stop_motion("aborted", "the rover was placed")
             self.wheels = None
             self.y = y

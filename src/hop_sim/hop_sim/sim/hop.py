@@ -62,8 +62,10 @@ from hop_sim.model.terrain import Terrain
 from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
 from hop_sim.sim.flight import FlightUnresolved, FreeFlight
 from hop_sim.sim.flight_events import apex_time, clearance_time, first_contact, sample_times
+from hop_sim.sim.validity import escape_speed, rest_problem, speed_bound, takeoff_problem, touchdown_problem
 
 _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
+MAX_ATOL_SCALE = 1e4
 
 
 @dataclass(frozen=True)
@@ -88,8 +90,10 @@ class IntegratorSettings:
             raise ConfigError("integrator.method", self.method, "must be LSODA, BDF or Radau (stiff solvers)")
         if not (math.isfinite(self.rtol) and 1e-14 <= self.rtol <= 1e-3):
             raise ConfigError("integrator.rtol", self.rtol, "must be in [1e-14, 1e-3]")
-        if not (math.isfinite(self.atol_scale) and self.atol_scale > 0):
-            raise ConfigError("integrator.atol_scale", self.atol_scale, "must be > 0")
+        if not (math.isfinite(self.atol_scale) and 0 < self.atol_scale <= MAX_ATOL_SCALE):
+            # Beyond, the position tolerance (1e-13 m x atol_scale) passes the rover's resting
+            # penetration (about 1e-9 m by default) and the contact is no longer resolved.
+            raise ConfigError("integrator.atol_scale", self.atol_scale, f"must be in (0, {MAX_ATOL_SCALE:g}]")
         if not self.max_step_s > 0:
             raise ConfigError("integrator.max_step_s", self.max_step_s, "must be > 0")
 
@@ -169,6 +173,12 @@ class _Segment:
     flight: FreeFlight | None = None   # a closed-form flight: its state at any time in the segment
 
 
+def _waiting_for_takeoff(run: _Progress, follow: str) -> bool:
+    """Whether the run still waits for a take-off with the brake done and no candidate: at
+    rest in contact, it has none to wait for (``validity``)."""
+    return follow != "settle" and run.result.takeoff is None and run.candidate is None and run.t >= run.brake_done_s
+
+
 def up_direction(gravity: GravityModel, r: NDArray[np.float64]) -> NDArray[np.float64]:
     """Local vertical: against gravity at ``r``."""
     g = gravity.acceleration(r)
@@ -217,6 +227,8 @@ class _Progress:
     micro_contacts: int = 0
     calm_since: float | None = None
     flights: list[tuple[float, float, FreeFlight]] = field(default_factory=list)
+    brake_done_s: float = 0.0                  # when the brake has stopped acting
+    speed_bound_m_s: float = math.inf          # validity.speed_bound of the run's start
 
 
 class HopSimulation:
@@ -369,7 +381,7 @@ class HopSimulation:
             active += [apex_event, clear_event]
         t, y = run.t, run.y
         segment_end = next((b for b in breakpoints if b > t + 1e-15), t_end)
-        if run.in_contact and follow in ("rest", "settle"):
+        if run.in_contact and (follow in ("rest", "settle") or _waiting_for_takeoff(run, follow)):
             segment_end = min(segment_end, t + self.hop.settle_time_s)
         # The brake law is smooth within a segment; its piece is taken at the segment start
         # so the solver's last stage, at a breakpoint, still sees this piece.
@@ -416,7 +428,8 @@ class HopSimulation:
         result, t, y = run.result, run.t, run.y
         hit_gap = segment.hit == "gap"
         hit_apex = segment.hit == "apex"
-        if follow == "settle" or (follow == "rest" and result.takeoff is not None):
+        waiting = _waiting_for_takeoff(run, follow)
+        if follow == "settle" or (follow == "rest" and result.takeoff is not None) or waiting:
             run.calm_since = self._update_calm(segment, run.calm_since)
         if hit_gap and run.in_contact:
             run.in_contact = False
@@ -436,21 +449,41 @@ class HopSimulation:
                 result.bounces += 1
                 if result.touchdown is None:
                     result.touchdown = self._touchdown(t - t_brake, y, run.takeoff_state)
-                    if follow == "touchdown":
-                        result.ok = True
+                    result.error = touchdown_problem(self.gravity, run.takeoff_state[0:3], run.takeoff_state[3:6],
+                                                     y[0:3], y[3:6])
+                    if follow == "touchdown" or result.error:
+                        result.ok = result.error is None
                         return True
         elif hit_apex:
             result.takeoff = run.candidate
-            if follow == "takeoff":
-                result.ok = True
+            result.error = self._takeoff_problem(run, follow)
+            if follow == "takeoff" or result.error:
+                result.ok = result.error is None
                 return True
-        if (follow in ("rest", "settle") and run.calm_since is not None
-                and t - run.calm_since >= self.hop.settle_time_s
+        calm = run.calm_since is not None and t - run.calm_since >= self.hop.settle_time_s
+        if waiting and calm and run.in_contact:
+            result.error = (f"no take-off: the rover is at rest in contact {t - run.brake_done_s:.3g} s after "
+                            "the brake stopped")
+            return True
+        if (follow in ("rest", "settle") and calm
                 and (run.in_contact or (result.contact_intervals and result.contact_intervals[-1][1] >= run.calm_since))):
             result.settled = self._touchdown(t - t_brake, y, run.takeoff_state)
-            result.ok = True
+            result.error = rest_problem(self.terrain.elements(self.placed_hull(y)).depth)
+            result.ok = result.error is None
             return True
         return False
+
+    def _takeoff_problem(self, run: _Progress, follow: str) -> str | None:
+        """Why the confirmed take-off cannot be reported (``validity``), or why the hop ends
+        there: it escapes the body, so there is no touchdown to follow."""
+        takeoff = run.candidate
+        problem = takeoff_problem(takeoff.v_h_m_s, takeoff.theta_h_rad, run.speed_bound_m_s)
+        if problem is None and follow != "takeoff":
+            escape = escape_speed(self.gravity, run.takeoff_state[0:3], run.takeoff_state[3:6])
+            if escape is not None:
+                problem = (f"escaped: the take-off at {takeoff.v_h_m_s:.4g} m/s reaches the body's escape speed "
+                           f"({escape:.4g} m/s inertial); it never comes down")
+        return problem
 
     def _takeoff(self, time_s: float, y: NDArray[np.float64], micro_contacts: int) -> Takeoff:
         """The take-off, were the contact that just ended at ``y`` the last one."""
@@ -538,12 +571,17 @@ class HopRun:
         self.follow = follow
         self.t_brake = brake.t_start_s if brake is not None else t0
         self.t_end = t0 + simulation.hop.max_time_s
-        self._breakpoints = sorted(b for b in (brake.breakpoints if brake is not None else ()) if t0 < b < self.t_end)
+        # With the brake's stop among them, a run that waits for a take-off checks from then on whether it rests.
+        stops = (*brake.breakpoints, brake.t_stop_s) if brake is not None else ()
+        self._breakpoints = sorted(b for b in set(stops) if t0 < b < self.t_end)
         y = np.asarray(y0, dtype=float).copy()
         in_contact = simulation.gap(y) < 0.0
         self._run = _Progress(t=t0, y=y, in_contact=in_contact, contact_since=t0 if in_contact else None,
                               result=HopResult(ok=False, error=None), ts=[np.array([t0])],
-                              ys=[np.asarray(y0, dtype=float)[:, None]])
+                              ys=[np.asarray(y0, dtype=float)[:, None]],
+                              brake_done_s=max(t0, brake.t_stop_s) if brake is not None else t0,
+                              speed_bound_m_s=speed_bound(simulation.model, simulation.gravity, y, brake,
+                                                          simulation.hull_radius_m))
         self._evaluations = _Evaluations(interrupted)
         self._events = simulation._events()
         self._result: HopResult | None = None
