@@ -147,7 +147,8 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
     try:
         return run(args.file, rate=args.rate, loop=args.loop, topics=args.topics,
-                   wait_s=args.wait, summary_only=args.summary, as_json=args.json)
+                   wait_s=args.wait, summary_only=args.summary, as_json=args.json,
+                   skip_damaged=args.skip_damaged)
     except ReplayError as exc:
         raise UsageError(str(exc)) from None
 
@@ -422,6 +423,9 @@ def _add_run_commands(command: Callable[[str, str], argparse.ArgumentParser]) ->
                         f"has a subscriber (default {DEFAULT_WAIT_S:g})")
     p.add_argument("--summary", action="store_true",
                    help="print topics, counts, duration, take-offs and landings; no ROS")
+    p.add_argument("--skip-damaged", action="store_true",
+                   help="leave out damaged chunks and messages that do not decode, and say how "
+                        "many (default: a damaged file is an error naming the first)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_cmd_replay)
 

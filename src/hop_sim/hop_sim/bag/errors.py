@@ -9,3 +9,8 @@ class RecordingError(HopError):
 
 class ReplayError(HopError):
     """The recording cannot be read (missing, empty, not an MCAP) or the request is invalid."""
+
+
+class DamagedRecordingError(ReplayError):
+    """A part of a recording fails its checks: a chunk's sizes, compression or CRC32, a record
+    that does not parse, a message that does not decode as its type; the message says where."""

@@ -25,7 +25,7 @@ from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from hop_sim.bag.errors import ReplayError  # noqa: E402
-from hop_sim.bag.reader import RecordingFile, _stamp_s  # noqa: E402
+from hop_sim.bag.reader import Decoders, RecordingFile, _stamp_s  # noqa: E402
 
 STATE_TOPIC, TAKEOFF_TOPIC, TOUCHDOWN_TOPIC, TERRAIN_TOPIC = (
     "/rover/state", "/hop/takeoff", "/hop/touchdown", "/terrain/markers")
@@ -56,16 +56,17 @@ def _xyz(p) -> np.ndarray:
 
 
 def read(path: str | pathlib.Path) -> Recorded:
-    """The states, events and rocks of a recording; ``ReplayError`` if it has no rover states."""
-    from mcap_ros2.decoder import DecoderFactory
-
-    decoders = DecoderFactory()
+    """The states, events and rocks of a recording; ``ReplayError`` if it has no rover states,
+    ``DamagedRecordingError`` (a ReplayError) for a damaged chunk or a message that does not decode."""
+    decoders = Decoders(path)
     rows, out, markers = [], Recorded(pathlib.Path(path)), None
     with RecordingFile(path) as recording:
         for channel, schema, message in recording.messages():
             if channel.topic not in (STATE_TOPIC, TAKEOFF_TOPIC, TOUCHDOWN_TOPIC, TERRAIN_TOPIC) or schema is None:
                 continue
-            msg = decoders.decoder_for(channel.message_encoding, schema)(message.data)
+            msg = decoders.decode(channel, schema, message)
+            if msg is None:
+                continue
             if channel.topic == STATE_TOPIC:
                 rows.append((_stamp_s(msg.header), *_xyz(msg.pose.position), msg.twist.linear.x, msg.twist.linear.y,
                              msg.twist.linear.z, *_xyz(msg.body_rates), *msg.flywheel_speeds,

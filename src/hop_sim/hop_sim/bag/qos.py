@@ -11,6 +11,8 @@ from enum import Enum
 
 import yaml
 
+from hop_sim.bag.errors import ReplayError
+
 
 def offered_qos(profile) -> dict:
     """One rclpy QoSProfile as a rosbag2 `offered_qos_profiles` entry (lower-case policy names).
@@ -39,13 +41,33 @@ def qos_profiles_yaml(offers: Iterable[Mapping]) -> str:
     return yaml.safe_dump([dict(o) for o in offers], sort_keys=False, default_flow_style=False)
 
 
-def parse_offers(offered_qos_profiles: str) -> list[dict]:
-    """The publisher entries of an `offered_qos_profiles` YAML text; [] when it is not one."""
+class _NoAliasLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without aliases, as for the configuration files: rosbag2 writes
+    none, and a few nested aliases in a crafted file expand to gigabytes."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            raise yaml.composer.ComposerError(None, None, "aliases (*name) are not allowed",
+                                              self.peek_event().start_mark)
+        return super().compose_node(parent, index)
+
+
+def parse_offers(offered_qos_profiles: str, topic: str = "a channel") -> list[dict]:
+    """The publisher entries of an `offered_qos_profiles` YAML text ([] for an empty one);
+    ReplayError naming `topic` when it is not a YAML list of mappings."""
     try:
-        offers = yaml.safe_load(offered_qos_profiles) or []
-    except yaml.YAMLError:
-        offers = []
-    return [o for o in offers if isinstance(o, dict)] if isinstance(offers, list) else []
+        offers = yaml.load(offered_qos_profiles, Loader=_NoAliasLoader)
+    except yaml.YAMLError as exc:
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ReplayError(f"{topic}: offered_qos_profiles is not valid YAML ({problem})") from None
+    except RecursionError:
+        raise ReplayError(f"{topic}: offered_qos_profiles is nested too deeply") from None
+    if offers is None:
+        return []
+    if not isinstance(offers, list) or not all(isinstance(o, dict) for o in offers):
+        raise ReplayError(f"{topic}: offered_qos_profiles is not a list of QoS mappings "
+                          f"(got {str(offered_qos_profiles)[:60]!r})")
+    return offers
 
 
 def policy_name(enum_type: type[Enum], value) -> str:

@@ -2,33 +2,56 @@
 
 `summarize(path)` reads a recording (no ROS graph needed) and reports its topics, counts,
 duration, take-offs (v_h, theta_h, time) and landings (touchdown / settled distance),
-decoding the hop_msgs events with mcap-ros2-support from the schemas stored in the file, so
-it works wherever the file goes.
+decoding every message with mcap-ros2-support from the schemas stored in the file, so it
+works wherever the file goes and a message that does not decode as its type is found before
+anything is replayed.
 
 Files are read record by record to the end of their readable part (`RecordingFile`), so a
 recording whose recorder was killed is read up to its last complete chunk; a file that ends
-inside a record is reported as truncated, with how much was readable.
+inside a record is reported as truncated, with how much was readable. Every chunk is checked
+before its messages are used: its declared sizes, its decompression and the CRC32 of its
+records. A chunk or record that fails (bytes flipped on a disk or in a copy) raises
+`DamagedRecordingError` naming its byte offset, or with ``skip_damaged`` is left out and
+listed in `RecordingFile.damaged`, with the count of messages it held when the file's message
+indexes tell it. A record whose length runs past the end of a file that still ends with its
+footer is damage, not truncation; reading goes on at the next chunk the summary section
+indexes.
 """
 
+import io
 import math
 import os
 import pathlib
 import struct
+import zlib
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
+import lz4.frame
 import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.opcode import Opcode
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap.writer import MCAP0_MAGIC
 
-from hop_sim.bag.errors import ReplayError
+from hop_sim.bag.errors import DamagedRecordingError, ReplayError
 from hop_sim.bag.writer import METADATA_NAME
 
 TAKEOFF_TYPE = "hop_msgs/msg/TakeoffEvent"
 TOUCHDOWN_TYPE = "hop_msgs/msg/TouchdownEvent"
 TOUCHDOWN_KINDS = {0: "touchdown", 1: "settled"}
+
+RECORD_HEAD = struct.Struct("<BQ")          # opcode, body length
+CHUNK_HEAD = struct.Struct("<QQQII")        # start and end time, records' size, CRC32, compression length
+MESSAGE_HEAD = struct.Struct("<HIQQ")       # channel id, sequence, log time, publish time
+FOOTER_BODY = struct.Struct("<QQI")         # summary start, summary offset start, summary CRC32
+FOOTER_BYTES = RECORD_HEAD.size + FOOTER_BODY.size + len(MCAP0_MAGIC)
+# The largest chunk (uncompressed records) read into memory. The recorder's chunks are 256 KiB
+# and a message larger than that makes a chunk of its own; a damaged size field must not make
+# the reader allocate whatever it says.
+MAX_CHUNK_BYTES = 2**30
+_PARSED = {Opcode.CHANNEL: Channel, Opcode.SCHEMA: Schema, Opcode.METADATA: Metadata}
 
 
 @dataclass
@@ -38,11 +61,27 @@ class TopicSummary:
     message_encoding: str
     offered_qos_profiles: str
     count: int = 0
+    undecodable: int = 0
+
+
+@dataclass
+class DamagedRecord:
+    """A record of the file left out: its byte offset, its kind (``chunk``, ``channel``, ...),
+    why, and how many messages it held (from the message indexes; None when unknown)."""
+
+    offset: int
+    kind: str
+    reason: str
+    messages: int | None = None
+
+    def describe(self) -> str:
+        return f"the {self.kind} at byte {self.offset} is damaged ({self.reason})"
 
 
 @dataclass
 class RecordingSummary:
-    """What one pass over a recording found. Times are MCAP log times in ns."""
+    """What one pass over a recording found. Times are MCAP log times in ns; `damaged` and
+    `undecodable` (the messages' places in the pass) are what was skipped, with ``skip_damaged``."""
 
     path: pathlib.Path
     size_bytes: int
@@ -55,6 +94,8 @@ class RecordingSummary:
     truncated: bool = False
     takeoffs: list[dict] = field(default_factory=list)
     landings: list[dict] = field(default_factory=list)
+    damaged: list[DamagedRecord] = field(default_factory=list)
+    undecodable: set[int] = field(default_factory=set)
 
     @property
     def duration_s(self) -> float:
@@ -65,6 +106,26 @@ class RecordingSummary:
         return (f"{self.path} is truncated ({self.size_bytes} bytes end inside a record): "
                 f"{self.message_count} messages readable{last}")
 
+    def damage_note(self) -> str | None:
+        """One line on what was skipped as damaged; None when nothing was."""
+        parts = []
+        if self.damaged:
+            kinds = {d.kind for d in self.damaged}
+            kind = kinds.pop() if len(kinds) == 1 else "record"
+            held = [d.messages for d in self.damaged]
+            known = sum(n for n in held if n is not None)
+            count = (f"{known} messages" if None not in held else
+                     f"at least {known} messages" if known else "an unknown number of messages")
+            many = len(self.damaged) != 1
+            parts.append(f"{len(self.damaged)} damaged {kind}{'s' if many else ''} (at byte"
+                         f"{'s' if many else ''} {', '.join(str(d.offset) for d in self.damaged)}) "
+                         f"holding {count}")
+        if self.undecodable:
+            topics = ", ".join(f"{t.undecodable} on {t.topic}" for t in sorted(
+                self.topics.values(), key=lambda t: t.topic) if t.undecodable)
+            parts.append(f"{len(self.undecodable)} messages that do not decode ({topics})")
+        return f"{self.path}: skipped {' and '.join(parts)}" if parts else None
+
     def as_dict(self) -> dict:
         return {
             "file": str(self.path), "size_bytes": self.size_bytes,
@@ -72,10 +133,90 @@ class RecordingSummary:
             "start_s": None if self.start_ns is None else self.start_ns / 1e9,
             "log_time": self.log_time, "closed_cleanly": self.closed_cleanly,
             "truncated": self.truncated,
-            "topics": {t.topic: {"type": t.type_name, "count": t.count}
+            "topics": {t.topic: {"type": t.type_name, "count": t.count,
+                                 "undecodable": t.undecodable}
                        for t in self.topics.values()},
             "takeoffs": self.takeoffs, "landings": self.landings,
+            "damaged": [asdict(d) for d in self.damaged],
+            "undecodable_messages": len(self.undecodable),
         }
+
+
+class _Damage(Exception):
+    """A record fails a check; the message says which."""
+
+
+def _record_kind(opcode: int) -> str:
+    try:
+        return Opcode(opcode).name.lower().replace("_", " ")
+    except ValueError:
+        return f"record with opcode {opcode:#04x}"
+
+
+def _parse(opcode: int, body: bytes) -> Channel | Schema | Message | Metadata:
+    """A Channel, Schema, Message or Metadata record from its body."""
+    try:
+        if opcode == Opcode.MESSAGE:
+            channel_id, sequence, log_time, publish_time = MESSAGE_HEAD.unpack_from(body)
+            return Message(channel_id=channel_id, sequence=sequence, log_time=log_time,
+                           publish_time=publish_time, data=body[MESSAGE_HEAD.size:])
+        return _PARSED[opcode].read(ReadDataStream(io.BytesIO(body)))
+    except (struct.error, McapError, UnicodeDecodeError) as exc:
+        raise _Damage(f"a {_record_kind(opcode)} record does not parse: {exc}") from None
+
+
+def _decompressed(compression: str, data: bytes, size: int) -> bytes:
+    """A chunk's records, `size` bytes as its header declares, never more."""
+    if size > MAX_CHUNK_BYTES:
+        raise _Damage(f"it declares {size} bytes of records, more than the {MAX_CHUNK_BYTES} "
+                      "a chunk may hold")
+    try:
+        if compression == "zstd":
+            framed = zstandard.frame_content_size(data)
+            if framed not in (-1, size):
+                raise _Damage(f"its zstd frame holds {framed} bytes, the chunk declares {size}")
+            records = zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        elif compression == "lz4":
+            records = lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size)
+        elif compression == "":
+            records = data
+        else:
+            raise _Damage(f"compression {compression!r} is none of zstd, lz4 or none")
+    except (zstandard.ZstdError, RuntimeError) as exc:
+        raise _Damage(f"its data does not decompress as {compression}: {exc}") from None
+    if len(records) != size:
+        raise _Damage(f"its data holds {len(records)} bytes of records, the chunk declares {size}")
+    return records
+
+
+def _chunk_records(body: bytes) -> list[Channel | Schema | Message]:
+    """A chunk's Channel, Schema and Message records, each check passed first (its sizes, its
+    compression, the CRC32 of its records when it has one)."""
+    try:
+        _start, _end, size, crc, name_length = CHUNK_HEAD.unpack_from(body)
+        compression = body[CHUNK_HEAD.size:CHUNK_HEAD.size + name_length].decode()
+        (data_length,) = struct.unpack_from("<Q", body, CHUNK_HEAD.size + name_length)
+    except (struct.error, UnicodeDecodeError):
+        raise _Damage("its header does not parse") from None
+    begin = CHUNK_HEAD.size + name_length + 8
+    data = body[begin:begin + data_length]
+    if len(data) != data_length:
+        raise _Damage(f"its data of {data_length} bytes runs past the record's end")
+    records = _decompressed(compression, data, size)
+    if crc and (actual := zlib.crc32(records)) != crc:
+        raise _Damage(f"its records' CRC32 is {actual:#010x}, the chunk says {crc:#010x}")
+    out, pos = [], 0
+    while pos < len(records):
+        if pos + RECORD_HEAD.size > len(records):
+            raise _Damage("its records end inside a record header")
+        opcode, length = RECORD_HEAD.unpack_from(records, pos)
+        pos += RECORD_HEAD.size
+        if pos + length > len(records):
+            raise _Damage(f"a {_record_kind(opcode)} record runs past the end of its records")
+        if opcode in (Opcode.CHANNEL, Opcode.SCHEMA, Opcode.MESSAGE):
+            out.append(_parse(opcode, records[pos:pos + length]))
+        pos += length
+    return out
 
 
 class RecordingFile:
@@ -83,12 +224,14 @@ class RecordingFile:
 
     `messages()` yields (channel, schema, message) up to the end of the readable part and
     may be called again for another pass; afterwards `truncated`, `closed_cleanly` (a footer
-    pointing at a summary section: the recorder stopped cleanly) and `metadata` describe
-    what that pass found.
+    pointing at a summary section: the recorder stopped cleanly), `metadata` and `damaged`
+    (the records skipped, with ``skip_damaged``; without it the first one raises
+    DamagedRecordingError) describe what that pass found.
     """
 
-    def __init__(self, path: str | os.PathLike) -> None:
+    def __init__(self, path: str | os.PathLike, *, skip_damaged: bool = False) -> None:
         self.path = pathlib.Path(path)
+        self.skip_damaged = skip_damaged
         try:
             self._file = self.path.open("rb")
         except FileNotFoundError:
@@ -97,28 +240,49 @@ class RecordingFile:
             raise ReplayError(f"{self.path}: {exc.strerror}") from None
         self.size_bytes = os.fstat(self._file.fileno()).st_size
         magic = self._file.read(len(MCAP0_MAGIC))
-        if not magic:
-            self.close()
-            raise ReplayError(f"{self.path}: empty file, not an MCAP recording")
         if magic != MCAP0_MAGIC:
             self.close()
+            if not magic:
+                raise ReplayError(f"{self.path}: empty file, not an MCAP recording")
+            if len(magic) < len(MCAP0_MAGIC) and MCAP0_MAGIC.startswith(magic):
+                raise ReplayError(f"{self.path}: truncated inside the MCAP magic bytes "
+                                  f"({len(magic)} bytes), no records")
             raise ReplayError(f"{self.path}: not an MCAP file (bad magic bytes)")
         self.truncated = False
         self.closed_cleanly = False
         self.metadata: dict[str, dict[str, str]] = {}
+        self.damaged: list[DamagedRecord] = []
 
     def messages(self) -> Iterator[tuple[Channel, Schema | None, Message]]:
-        self._file.seek(0)
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
-        self.truncated = False
-        try:
-            for record in StreamReader(self._file).records:
+        self.truncated = self.closed_cleanly = False
+        self.damaged = []
+        self.size_bytes = os.fstat(self._file.fileno()).st_size
+        last_chunk_damaged = False
+        for offset, opcode, body in self._data_records():
+            if opcode == Opcode.MESSAGE_INDEX and last_chunk_damaged:
+                # The message index after a chunk lists its messages on one channel (16 bytes each).
+                entries = struct.unpack_from("<I", body, 2)[0] // 16 if len(body) >= 6 else 0
+                self.damaged[-1].messages = (self.damaged[-1].messages or 0) + entries
+                continue
+            if opcode not in (Opcode.CHUNK, *_PARSED, Opcode.MESSAGE):
+                continue
+            last_chunk_damaged = False
+            try:
+                records = _chunk_records(body) if opcode == Opcode.CHUNK else [_parse(opcode, body)]
+            except _Damage as exc:
+                self._damaged(DamagedRecord(offset, _record_kind(opcode), str(exc)))
+                last_chunk_damaged = opcode == Opcode.CHUNK
+                continue
+            for record in records:
                 if isinstance(record, Message):
                     channel = channels.get(record.channel_id)
                     if channel is None:
-                        raise ReplayError(f"{self.path}: a message on channel {record.channel_id} "
-                                          "comes before that channel's record")
+                        self._damaged(DamagedRecord(
+                            offset, _record_kind(opcode), f"a message on channel "
+                            f"{record.channel_id} comes before that channel's record", 1))
+                        continue
                     yield channel, schemas.get(channel.schema_id), record
                 elif isinstance(record, Channel):
                     channels[record.id] = record
@@ -126,11 +290,95 @@ class RecordingFile:
                     schemas[record.id] = record
                 elif isinstance(record, Metadata):
                     self.metadata[record.name] = record.metadata
-                elif isinstance(record, Footer):
-                    self.closed_cleanly = record.summary_start != 0
-        except (McapError, struct.error, zstandard.ZstdError):
-            # A file cut short (SIGKILL mid-write, copy interrupted) ends inside a record.
+
+    def _damaged(self, record: DamagedRecord) -> None:
+        if not self.skip_damaged:
+            raise DamagedRecordingError(f"{self.path}: {record.describe()}")
+        self.damaged.append(record)
+
+    def _read_at(self, offset: int, length: int) -> bytes:
+        self._file.seek(offset)
+        return self._file.read(length)
+
+    def _data_records(self) -> Iterator[tuple[int, int, bytes]]:
+        """(byte offset, opcode, body) of each record before the DataEnd, in file order; then
+        reads the rest to the footer (`_tail`)."""
+        offset = len(MCAP0_MAGIC)
+        while True:
+            head = self._read_at(offset, RECORD_HEAD.size)
+            if len(head) < RECORD_HEAD.size:
+                self.truncated = True
+                return
+            opcode, length = RECORD_HEAD.unpack(head)
+            if offset + RECORD_HEAD.size + length > self.size_bytes:
+                offset = self._past_the_end(offset, opcode, length)
+                if offset is None:
+                    return
+                continue
+            if opcode in (Opcode.DATA_END, Opcode.FOOTER):
+                self._tail(offset)
+                return
+            yield offset, opcode, self._file.read(length)
+            offset += RECORD_HEAD.size + length
+
+    def _past_the_end(self, offset: int, opcode: int, length: int) -> int | None:
+        """Where to go on after a record whose length runs past the end of the file: nowhere
+        when the file is truncated (it has no footer), else the next indexed chunk, if any."""
+        footer = self._footer()
+        if footer is None:
             self.truncated = True
+            return None
+        self._damaged(DamagedRecord(offset, _record_kind(opcode),
+                                    f"it declares {length} bytes, past the end of the file"))
+        resume = next((start for start in self._chunk_starts(footer) if offset < start < footer[0]),
+                      None)
+        if resume is None:
+            self.closed_cleanly = footer[0] != 0
+        return resume
+
+    def _tail(self, offset: int) -> None:
+        """From the DataEnd on: the summary section's records (not needed for reading, so
+        only their lengths are followed) to the footer and the closing magic bytes."""
+        while True:
+            head = self._read_at(offset, RECORD_HEAD.size)
+            if len(head) < RECORD_HEAD.size:
+                self.truncated = True
+                return
+            opcode, length = RECORD_HEAD.unpack(head)
+            end = offset + RECORD_HEAD.size + length
+            if end > self.size_bytes:
+                self.truncated = True
+                return
+            if opcode == Opcode.FOOTER:
+                body, magic = self._file.read(length), self._file.read(len(MCAP0_MAGIC))
+                if magic != MCAP0_MAGIC or length != FOOTER_BODY.size:
+                    self.truncated = True
+                    return
+                self.closed_cleanly = FOOTER_BODY.unpack(body)[0] != 0
+                return
+            offset = end
+
+    def _footer(self) -> tuple[int, int, int] | None:
+        """The footer's fields when the file ends with a footer and the magic bytes, else None."""
+        if self.size_bytes < len(MCAP0_MAGIC) + FOOTER_BYTES:
+            return None
+        tail = self._read_at(self.size_bytes - FOOTER_BYTES, FOOTER_BYTES)
+        opcode, length = RECORD_HEAD.unpack_from(tail)
+        if (opcode, length) != (Opcode.FOOTER, FOOTER_BODY.size) or not tail.endswith(MCAP0_MAGIC):
+            return None
+        return FOOTER_BODY.unpack_from(tail, RECORD_HEAD.size)
+
+    def _chunk_starts(self, footer: tuple[int, int, int]) -> list[int]:
+        """The byte offsets of the chunks in the summary section's chunk indexes ([] if none)."""
+        offset, end, starts = footer[0], self.size_bytes - FOOTER_BYTES, []
+        while 0 < offset and offset + RECORD_HEAD.size <= end:
+            opcode, length = RECORD_HEAD.unpack(self._read_at(offset, RECORD_HEAD.size))
+            if offset + RECORD_HEAD.size + length > end:
+                break
+            if opcode == Opcode.CHUNK_INDEX and length >= 24:
+                starts.append(struct.unpack_from("<Q", self._file.read(24), 16)[0])
+            offset += RECORD_HEAD.size + length
+        return sorted(starts)
 
     def close(self) -> None:
         self._file.close()
@@ -146,6 +394,34 @@ def _stamp_s(header) -> float:
     return header.stamp.sec + header.stamp.nanosec * 1e-9
 
 
+def undecodable(path: pathlib.Path, topic: str, type_name: str, log_ns: int,
+                exc: BaseException) -> DamagedRecordingError:
+    """The error for a message whose bytes do not decode as its type."""
+    reason = (str(exc).splitlines() or [""])[0][:160] or type(exc).__name__
+    return DamagedRecordingError(f"{path}: the {topic} message at log time {log_ns / 1e9:.9f} s "
+                                 f"does not decode as {type_name or 'its type'} ({reason})")
+
+
+class Decoders:
+    """Decodes a recording's messages with mcap-ros2-support from the schemas stored in it."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        from mcap_ros2.decoder import DecoderFactory
+
+        self.path = pathlib.Path(path)
+        self._factory = DecoderFactory()
+
+    def decode(self, channel: Channel, schema: Schema | None, message: Message):
+        """The message as an object, None for an encoding without a decoder; a message that
+        does not decode raises DamagedRecordingError naming its topic and log time."""
+        try:
+            decoder = self._factory.decoder_for(channel.message_encoding, schema)
+            return None if decoder is None else decoder(message.data)
+        except Exception as exc:  # damaged bytes fail wherever the decoder trips on them
+            raise undecodable(self.path, channel.topic, schema.name if schema else "",
+                              message.log_time, exc) from None
+
+
 def _event(type_name: str, msg, log_ns: int) -> tuple[str, dict]:
     if type_name == TAKEOFF_TYPE:
         return "takeoffs", {"hop_id": msg.hop_id, "time_s": _stamp_s(msg.header),
@@ -159,32 +435,41 @@ def _event(type_name: str, msg, log_ns: int) -> tuple[str, dict]:
                         "bounces": msg.bounces}
 
 
-def summarize(path: str | os.PathLike) -> RecordingSummary:
-    """One pass over the recording: counts, time span, take-off and landing events."""
-    from mcap_ros2.decoder import DecoderFactory
+def summarize(path: str | os.PathLike, *, skip_damaged: bool = False) -> RecordingSummary:
+    """One pass over the recording: counts, time span, take-off and landing events.
 
-    decoders = DecoderFactory()
-    with RecordingFile(path) as recording:
+    Every message is decoded. A damaged chunk or a message that does not decode raises
+    DamagedRecordingError; with ``skip_damaged`` they are left out of the counts and listed
+    in `damaged` and `undecodable`."""
+    decoders = Decoders(path)
+    with RecordingFile(path, skip_damaged=skip_damaged) as recording:
         summary = RecordingSummary(recording.path, recording.size_bytes)
-        for channel, schema, message in recording.messages():
+        for place, (channel, schema, message) in enumerate(recording.messages()):
             topic = summary.topics.get(channel.topic)
             if topic is None:
                 topic = summary.topics[channel.topic] = TopicSummary(
                     channel.topic, schema.name if schema else "", channel.message_encoding,
                     channel.metadata.get("offered_qos_profiles", ""))
+            try:
+                msg = decoders.decode(channel, schema, message)
+            except DamagedRecordingError:
+                if not skip_damaged:
+                    raise
+                topic.undecodable += 1
+                summary.undecodable.add(place)
+                continue
             topic.count += 1
             summary.message_count += 1
             if summary.start_ns is None:
                 summary.start_ns = summary.end_ns = message.log_time
             summary.start_ns = min(summary.start_ns, message.log_time)
             summary.end_ns = max(summary.end_ns, message.log_time)
-            decode = (decoders.decoder_for(channel.message_encoding, schema)
-                      if topic.type_name in (TAKEOFF_TYPE, TOUCHDOWN_TYPE) else None)
-            if decode is not None:
-                key, event = _event(topic.type_name, decode(message.data), message.log_time)
+            if topic.type_name in (TAKEOFF_TYPE, TOUCHDOWN_TYPE) and msg is not None:
+                key, event = _event(topic.type_name, msg, message.log_time)
                 getattr(summary, key).append(event)
         summary.truncated = recording.truncated
         summary.closed_cleanly = recording.closed_cleanly
+        summary.damaged = recording.damaged
         summary.log_time = recording.metadata.get(METADATA_NAME, {}).get("log_time")
     return summary
 
@@ -197,7 +482,11 @@ def format_summary(summary: RecordingSummary) -> str:
              f"over {summary.duration_s:.3f} s ({state}{time_base})"]
     width = max((len(t) for t in summary.topics), default=0)
     for t in sorted(summary.topics.values(), key=lambda t: t.topic):
-        lines.append(f"  {t.topic:<{width}}  {t.count:>7}  {t.type_name}")
+        skipped = f"  ({t.undecodable} that do not decode, skipped)" if t.undecodable else ""
+        lines.append(f"  {t.topic:<{width}}  {t.count:>7}  {t.type_name}{skipped}")
+    for d in summary.damaged:
+        held = "" if d.messages is None else f", {d.messages} messages"
+        lines.append(f"skipped {d.kind} at byte {d.offset}: {d.reason}{held}")
     lines.append(f"take-offs: {len(summary.takeoffs)}")
     for e in summary.takeoffs:
         lines.append(f"  hop {e['hop_id']}: t = {e['time_s']:.4f} s, v_h = {e['v_h_m_s']:.6f} m/s, "

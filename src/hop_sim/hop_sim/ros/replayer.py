@@ -18,6 +18,7 @@ rclpy is imported where ROS starts, so this module loads without it.
 """
 
 import json
+import math
 import os
 import signal
 import sys
@@ -28,7 +29,7 @@ from dataclasses import dataclass
 
 from mcap.well_known import MessageEncoding
 
-from hop_sim.bag.errors import RecordingError, ReplayError
+from hop_sim.bag.errors import DamagedRecordingError, RecordingError, ReplayError
 from hop_sim.bag.qos import parse_offers, policy_name
 from hop_sim.bag.reader import RecordingFile, RecordingSummary, format_summary, select_topics, summarize
 from hop_sim.ros.recorder import message_class
@@ -41,11 +42,12 @@ ACK_WAIT_S = 2.0
 MATCH_POLL_S = 0.01
 
 
-def replay_qos(offered_qos_profiles: str):
-    """The publisher QoS for replaying a channel, from its offered_qos_profiles YAML."""
+def replay_qos(offered_qos_profiles: str, topic: str = "a channel"):
+    """The publisher QoS for replaying a channel, from its offered_qos_profiles YAML;
+    ReplayError naming `topic` when that is malformed."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-    offers = parse_offers(offered_qos_profiles)
+    offers = parse_offers(offered_qos_profiles, topic)
     reliability = [policy_name(ReliabilityPolicy, o.get("reliability")) for o in offers]
     durability = [policy_name(DurabilityPolicy, o.get("durability")) for o in offers]
     depths = [o.get("depth") for o in offers if isinstance(o.get("depth"), int)]
@@ -72,9 +74,33 @@ class ReplayResult:
 
 def _check_pacing(rate: float, wait_s: float) -> None:
     if not 0 < rate < float("inf"):
-        raise ReplayError(f"--rate must be a positive number, got {rate}")
+        raise ReplayError(f"--rate must be a positive number (a finite speed factor), got {rate}")
     if not 0 <= wait_s < float("inf"):
         raise ReplayError(f"--wait must be a number of seconds >= 0, got {wait_s}")
+
+
+def _check_span(summary: RecordingSummary, rate: float) -> None:
+    """The replay's wall-clock span must be one a wait can last (threading.TIMEOUT_MAX)."""
+    span_s = summary.duration_s / rate
+    if not span_s <= threading.TIMEOUT_MAX:
+        raise ReplayError(f"--rate {rate:g}: the {summary.duration_s:.3f} s of {summary.path} "
+                          f"would take {span_s:.3g} s, longer than a replay can wait "
+                          f"({threading.TIMEOUT_MAX:.3g} s); give --rate "
+                          f"{_round_up(summary.duration_s / threading.TIMEOUT_MAX):.3g} or more")
+
+
+def _checked_topics(summary: RecordingSummary, topics: Sequence[str] | None) -> list[str]:
+    """The topics to replay (`select_topics`), each with readable offered_qos_profiles."""
+    selected = select_topics(summary, topics)
+    for topic in selected:
+        parse_offers(summary.topics[topic].offered_qos_profiles, f"{summary.path}: {topic}")
+    return selected
+
+
+def _round_up(x: float, digits: int = 3) -> float:
+    """x rounded up to `digits` significant digits."""
+    unit = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.ceil(x / unit) * unit
 
 
 def _sleep_until(deadline: float, stop: threading.Event) -> bool:
@@ -95,10 +121,30 @@ def _wait_for_subscribers(publishers, wait_s: float, stop: threading.Event) -> b
     return not stop.is_set()
 
 
+def _publishers(node, summary: RecordingSummary, selected: Sequence[str]) -> tuple[dict, dict]:
+    """A publisher per replayable topic, and the reason for each topic that is not."""
+    publishers, skipped = {}, {}
+    for topic in selected:
+        info = summary.topics[topic]
+        if info.message_encoding != MessageEncoding.CDR:
+            skipped[topic] = f"message encoding {info.message_encoding!r} is not cdr"
+            continue
+        try:
+            msg_class = message_class(info.type_name)
+        except RecordingError as exc:
+            skipped[topic] = str(exc)
+            continue
+        publishers[topic] = node.create_publisher(
+            msg_class, topic, replay_qos(info.offered_qos_profiles, topic))
+    for topic, reason in skipped.items():
+        node.get_logger().warning(f"not replaying {topic}: {reason}")
+    return publishers, skipped
+
+
 def replay(path: str | os.PathLike, *, rate: float = 1.0, loop: bool = False,
            topics: Sequence[str] | None = None, wait_s: float = DEFAULT_WAIT_S,
-           stop: threading.Event | None = None,
-           summary: RecordingSummary | None = None) -> ReplayResult:
+           stop: threading.Event | None = None, summary: RecordingSummary | None = None,
+           skip_damaged: bool = False) -> ReplayResult:
     """Publish the recording's messages on their topics (see the module docstring).
 
     `topics`: replay only these; `wait_s`: before the first message, wait until every
@@ -106,11 +152,14 @@ def replay(path: str | os.PathLike, *, rate: float = 1.0, loop: bool = False,
     a few ms to a few s); `loop`: start over at the end until `stop` is set. Setting `stop`
     (from a signal handler or another thread) ends the replay within a few ms. It runs in an
     rclpy context of its own, so it works in a process that uses rclpy already.
+    `skip_damaged`: leave out damaged chunks and messages that do not decode (found by
+    `summarize`, which without it raises DamagedRecordingError for the first one).
     Raises ReplayError for bad input, before ROS starts.
     """
     _check_pacing(rate, wait_s)
-    summary = summary or summarize(path)
-    selected = select_topics(summary, topics)
+    summary = summary or summarize(path, skip_damaged=skip_damaged)
+    _check_span(summary, rate)
+    selected = _checked_topics(summary, topics)
     stop = stop or threading.Event()
 
     from hop_sim.ros.env import default_to_localhost
@@ -128,29 +177,16 @@ def replay(path: str | os.PathLike, *, rate: float = 1.0, loop: bool = False,
     node = None
     try:
         node = rclpy.create_node("replay", context=context)
-        for topic in selected:
-            info = summary.topics[topic]
-            if info.message_encoding != MessageEncoding.CDR:
-                skipped[topic] = f"message encoding {info.message_encoding!r} is not cdr"
-                continue
-            try:
-                msg_class = message_class(info.type_name)
-            except RecordingError as exc:
-                skipped[topic] = str(exc)
-                continue
-            publishers[topic] = node.create_publisher(msg_class, topic,
-                                                      replay_qos(info.offered_qos_profiles))
-        for topic, reason in skipped.items():
-            node.get_logger().warning(f"not replaying {topic}: {reason}")
+        publishers, skipped = _publishers(node, summary, selected)
         published = dict.fromkeys(publishers, 0)
-        with RecordingFile(summary.path) as recording:
+        with RecordingFile(summary.path, skip_damaged=skip_damaged) as recording:
             first_log_ns = None
             running = _wait_for_subscribers(publishers.values(), wait_s, stop)
             while running:
                 pass_start = time.monotonic()
-                for channel, _, message in recording.messages():
+                for place, (channel, _, message) in enumerate(recording.messages()):
                     publisher = publishers.get(channel.topic)
-                    if publisher is None:
+                    if publisher is None or place in summary.undecodable:
                         continue
                     first_log_ns = message.log_time if first_log_ns is None else first_log_ns
                     due = pass_start + (message.log_time - first_log_ns) / 1e9 / rate
@@ -183,21 +219,35 @@ def _stop_on_signals() -> threading.Event:
 
 
 def run(path: str, *, rate: float, loop: bool, topics: Sequence[str] | None, wait_s: float,
-        summary_only: bool, as_json: bool) -> int:
-    """`hop replay`: 0 when done, 2 (after doing what it could) for a truncated file."""
+        summary_only: bool, as_json: bool, skip_damaged: bool = False) -> int:
+    """`hop replay`: 0 when done, 2 (after doing what it could) for a truncated file.
+
+    A damaged file is a ReplayError naming the first damaged chunk or message; with
+    `skip_damaged` the rest is summarised or replayed and what was skipped said on stderr."""
     _check_pacing(rate, wait_s)
-    summary = summarize(path)
+    try:
+        summary = summarize(path, skip_damaged=skip_damaged)
+    except DamagedRecordingError as exc:
+        raise ReplayError(f"{exc}; --skip-damaged {'summarises' if summary_only else 'replays'} "
+                          "the rest") from None
+    damage = summary.damage_note()
     if summary_only:
         print(json.dumps(summary.as_dict()) if as_json else format_summary(summary))
+        if damage:
+            print(f"hop: {damage}", file=sys.stderr)
     else:
+        _check_span(summary, rate)
+        selected = _checked_topics(summary, topics)
         if summary.truncated:
             print(f"hop: {summary.truncation_note()}; replaying those", file=sys.stderr, flush=True)
+        if damage:
+            print(f"hop: {damage}; replaying the rest", file=sys.stderr, flush=True)
         if not as_json:
-            count = sum(summary.topics[t].count for t in select_topics(summary, topics))
+            count = sum(summary.topics[t].count for t in selected)
             print(f"replaying {count} messages recorded over {summary.duration_s:.3f} s "
                   f"at rate {rate:g}{' (loop)' if loop else ''}", flush=True)
         result = replay(path, rate=rate, loop=loop, topics=topics, wait_s=wait_s,
-                        stop=_stop_on_signals(), summary=summary)
+                        stop=_stop_on_signals(), summary=summary, skip_damaged=skip_damaged)
         if as_json:
             print(json.dumps({"file": str(summary.path), "published": result.published,
                               "passes": result.passes, "wall_s": result.wall_s,
