@@ -440,7 +440,7 @@ def _add_run_commands(command: Callable[[str, str], argparse.ArgumentParser]) ->
 
     p = command("study", help="run a study file (many take-offs, in parallel), then its figures and report")
     p.add_argument("file", type=pathlib.Path, metavar="FILE.yaml", help="a study definition, e.g. config/studies/paper.yaml")
-    p.add_argument("--out", type=pathlib.Path, metavar="DIR",
+    p.add_argument("--out", metavar="DIR",
                    help="folder for results.sqlite, results.csv, figures/ and report.md (default: the file's output)")
     p.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use this Dask scheduler (e.g. tcp://127.0.0.1:8786) "
