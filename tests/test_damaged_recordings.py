@@ -35,9 +35,11 @@ CHUNK_HEAD_BYTES = 9 + 8 + 8 + 8 + 4 + 4      # record head, times, size, CRC, c
 
 
 def _write(path: pathlib.Path, *, garbage_states: frozenset[int] = frozenset(),
+           garbage_takeoff: bool = False,
            compression: CompressionType = CompressionType.ZSTD) -> None:
-    """A latched take-off at log time 0, then STATES states + /clock, state k at k * SPACING_NS
-    with pose.position.x = k (GARBAGE for the k in `garbage_states`), in chunks of ~4 KiB."""
+    """A latched take-off at log time 0 (GARBAGE with `garbage_takeoff`), then STATES states
+    + /clock, state k at k * SPACING_NS with pose.position.x = k (GARBAGE for the k in
+    `garbage_states`), in chunks of ~4 KiB."""
     from hop_msgs.msg import RoverState, TakeoffEvent
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from rclpy.serialization import serialize_message
@@ -54,7 +56,8 @@ def _write(path: pathlib.Path, *, garbage_states: frozenset[int] = frozenset(),
                                         ("/clock", "rosgraph_msgs/msg/Clock", stream),
                                         ("/rover/state", "hop_msgs/msg/RoverState", stream)):
             recording.add_topic(topic, type_name, message_definition(type_name), [offer])
-        recording.write("/hop/takeoff", serialize_message(TakeoffEvent(hop_id=7, v_h=0.01)), 0, 0)
+        takeoff = serialize_message(TakeoffEvent(hop_id=7, v_h=0.01))
+        recording.write("/hop/takeoff", GARBAGE if garbage_takeoff else takeoff, 0, 0)
         for k in range(1, STATES + 1):
             clock = Clock()
             clock.clock.sec, clock.clock.nanosec = divmod(k * SPACING_NS, 10**9)
@@ -170,19 +173,33 @@ def test_messages_that_do_not_decode_are_one_line_naming_topic_and_log_time(tmp_
     _write(path, garbage_states=frozenset({5, 120}))
     line = (f"hop: {path}: the /rover/state message at log time 0.050000000 s does not decode "
             "as hop_msgs/msg/RoverState (")
-    for args in (["--summary"], ["--wait", "0"]):
+    for args in (["--wait", "0"], ["--json", "--wait", "0"]):
         code, out, err = _hop(capsys, "replay", path, *args)
         assert (code, out) == (2, "")
-        assert _one_line(err).startswith(line) and "--skip-damaged" in err, err
+        assert _one_line(err).startswith(line) and err.endswith("; --skip-damaged replays the rest\n")
     code, _, err = _hop(capsys, "plot", path, "--out", tmp_path / "garbage.png")
     assert code == 2 and _one_line(err).startswith(line), err
+    # The summary decodes the events only: it counts the states and says nothing of them.
+    code, out, err = _hop(capsys, "replay", path, "--summary", "--json")
+    assert (code, err, json.loads(out)["topics"]["/rover/state"]["count"]) == (0, "", STATES)
 
+
+def test_events_that_do_not_decode_are_one_line_for_the_summary_and_skipped_with_the_flag(
+        tmp_path, capsys):
+    path = tmp_path / "garbage.mcap"
+    _write(path, garbage_takeoff=True)
+    code, out, err = _hop(capsys, "replay", path, "--summary")
+    assert (code, out) == (2, "")
+    assert _one_line(err).startswith(
+        f"hop: {path}: the /hop/takeoff message at log time 0.000000000 s does not decode as "
+        "hop_msgs/msg/TakeoffEvent ("), err
     code, out, err = _hop(capsys, "replay", path, "--summary", "--json", "--skip-damaged")
     summary = json.loads(out)
-    assert code == 0 and summary["undecodable_messages"] == 2
-    assert summary["topics"]["/rover/state"] == {"type": "hop_msgs/msg/RoverState",
-                                                 "count": STATES - 2, "undecodable": 2}
-    assert err == f"hop: {path}: skipped 2 messages that do not decode (2 on /rover/state)\n"
+    assert code == 0 and summary["undecodable_messages"] == 1 and summary["takeoffs"] == []
+    assert summary["topics"]["/hop/takeoff"] == {"type": "hop_msgs/msg/TakeoffEvent",
+                                                 "count": 0, "undecodable": 1}
+    assert summary["message_count"] == 2 * STATES
+    assert err == f"hop: {path}: skipped 1 message that does not decode (1 on /hop/takeoff)\n"
 
 
 @pytest.mark.ros
@@ -206,7 +223,7 @@ def test_skip_damaged_replays_the_intact_rest_and_nothing_else(
                                             "/rover/state": len(expected)}
     assert err.splitlines() == [
         f"hop: {damaged}: skipped 1 damaged chunk (at byte {offset}) holding {len(lost)} messages "
-        "and 1 messages that do not decode (1 on /rover/state); replaying the rest"]
+        "and 1 message that does not decode (1 on /rover/state); replaying the rest"]
     line = next(line for line in listener.stdout if line.startswith("received "))
     got = json.loads(line.removeprefix("received "))
     assert [x for _, x, _ in got["/rover/state"]] == expected

@@ -2,9 +2,9 @@
 
 `summarize(path)` reads a recording (no ROS graph needed) and reports its topics, counts,
 duration, take-offs (v_h, theta_h, time) and landings (touchdown / settled distance),
-decoding every message with mcap-ros2-support from the schemas stored in the file, so it
-works wherever the file goes and a message that does not decode as its type is found before
-anything is replayed.
+decoding the hop_msgs events with mcap-ros2-support from the schemas stored in the file, so
+it works wherever the file goes; with ``decode_all`` (before a replay) it decodes every
+message, so one that does not decode as its type is found before anything is published.
 
 Files are read record by record to the end of their readable part (`RecordingFile`), so a
 recording whose recorder was killed is read up to its last complete chunk; a file that ends
@@ -114,8 +114,8 @@ class RecordingSummary:
             kind = kinds.pop() if len(kinds) == 1 else "record"
             held = [d.messages for d in self.damaged]
             known = sum(n for n in held if n is not None)
-            count = (f"{known} messages" if None not in held else
-                     f"at least {known} messages" if known else "an unknown number of messages")
+            count = (_messages(known) if None not in held else
+                     f"at least {_messages(known)}" if known else "an unknown number of messages")
             many = len(self.damaged) != 1
             parts.append(f"{len(self.damaged)} damaged {kind}{'s' if many else ''} (at byte"
                          f"{'s' if many else ''} {', '.join(str(d.offset) for d in self.damaged)}) "
@@ -123,7 +123,9 @@ class RecordingSummary:
         if self.undecodable:
             topics = ", ".join(f"{t.undecodable} on {t.topic}" for t in sorted(
                 self.topics.values(), key=lambda t: t.topic) if t.undecodable)
-            parts.append(f"{len(self.undecodable)} messages that do not decode ({topics})")
+            many = len(self.undecodable) != 1
+            parts.append(f"{_messages(len(self.undecodable))} that do{'' if many else 'es'} not "
+                         f"decode ({topics})")
         return f"{self.path}: skipped {' and '.join(parts)}" if parts else None
 
     def as_dict(self) -> dict:
@@ -140,6 +142,10 @@ class RecordingSummary:
             "damaged": [asdict(d) for d in self.damaged],
             "undecodable_messages": len(self.undecodable),
         }
+
+
+def _messages(count: int) -> str:
+    return f"{count} message{'' if count == 1 else 's'}"
 
 
 class _Damage(Exception):
@@ -302,7 +308,7 @@ class RecordingFile:
 
     def _data_records(self) -> Iterator[tuple[int, int, bytes]]:
         """(byte offset, opcode, body) of each record before the DataEnd, in file order; then
-        reads the rest to the footer (`_tail`)."""
+        looks at the footer (`_tail`)."""
         offset = len(MCAP0_MAGIC)
         while True:
             head = self._read_at(offset, RECORD_HEAD.size)
@@ -316,7 +322,7 @@ class RecordingFile:
                     return
                 continue
             if opcode in (Opcode.DATA_END, Opcode.FOOTER):
-                self._tail(offset)
+                self._tail()
                 return
             yield offset, opcode, self._file.read(length)
             offset += RECORD_HEAD.size + length
@@ -336,27 +342,12 @@ class RecordingFile:
             self.closed_cleanly = footer[0] != 0
         return resume
 
-    def _tail(self, offset: int) -> None:
-        """From the DataEnd on: the summary section's records (not needed for reading, so
-        only their lengths are followed) to the footer and the closing magic bytes."""
-        while True:
-            head = self._read_at(offset, RECORD_HEAD.size)
-            if len(head) < RECORD_HEAD.size:
-                self.truncated = True
-                return
-            opcode, length = RECORD_HEAD.unpack(head)
-            end = offset + RECORD_HEAD.size + length
-            if end > self.size_bytes:
-                self.truncated = True
-                return
-            if opcode == Opcode.FOOTER:
-                body, magic = self._file.read(length), self._file.read(len(MCAP0_MAGIC))
-                if magic != MCAP0_MAGIC or length != FOOTER_BODY.size:
-                    self.truncated = True
-                    return
-                self.closed_cleanly = FOOTER_BODY.unpack(body)[0] != 0
-                return
-            offset = end
+    def _tail(self) -> None:
+        """After the DataEnd: the summary section is not needed for reading, so only the
+        footer at the end of the file counts; without one the file was cut short."""
+        footer = self._footer()
+        self.truncated = footer is None
+        self.closed_cleanly = footer is not None and footer[0] != 0
 
     def _footer(self) -> tuple[int, int, int] | None:
         """The footer's fields when the file ends with a footer and the magic bytes, else None."""
@@ -435,12 +426,13 @@ def _event(type_name: str, msg, log_ns: int) -> tuple[str, dict]:
                         "bounces": msg.bounces}
 
 
-def summarize(path: str | os.PathLike, *, skip_damaged: bool = False) -> RecordingSummary:
+def summarize(path: str | os.PathLike, *, skip_damaged: bool = False,
+              decode_all: bool = False) -> RecordingSummary:
     """One pass over the recording: counts, time span, take-off and landing events.
 
-    Every message is decoded. A damaged chunk or a message that does not decode raises
-    DamagedRecordingError; with ``skip_damaged`` they are left out of the counts and listed
-    in `damaged` and `undecodable`."""
+    The events are decoded, and with ``decode_all`` every message (about 75 us each). A
+    damaged chunk or a message that does not decode raises DamagedRecordingError; with
+    ``skip_damaged`` they are left out of the counts and listed in `damaged` and `undecodable`."""
     decoders = Decoders(path)
     with RecordingFile(path, skip_damaged=skip_damaged) as recording:
         summary = RecordingSummary(recording.path, recording.size_bytes)
@@ -451,7 +443,8 @@ def summarize(path: str | os.PathLike, *, skip_damaged: bool = False) -> Recordi
                     channel.topic, schema.name if schema else "", channel.message_encoding,
                     channel.metadata.get("offered_qos_profiles", ""))
             try:
-                msg = decoders.decode(channel, schema, message)
+                msg = (decoders.decode(channel, schema, message)
+                       if decode_all or topic.type_name in (TAKEOFF_TYPE, TOUCHDOWN_TYPE) else None)
             except DamagedRecordingError:
                 if not skip_damaged:
                     raise
@@ -485,7 +478,7 @@ def format_summary(summary: RecordingSummary) -> str:
         skipped = f"  ({t.undecodable} that do not decode, skipped)" if t.undecodable else ""
         lines.append(f"  {t.topic:<{width}}  {t.count:>7}  {t.type_name}{skipped}")
     for d in summary.damaged:
-        held = "" if d.messages is None else f", {d.messages} messages"
+        held = "" if d.messages is None else f", {_messages(d.messages)}"
         lines.append(f"skipped {d.kind} at byte {d.offset}: {d.reason}{held}")
     lines.append(f"take-offs: {len(summary.takeoffs)}")
     for e in summary.takeoffs:

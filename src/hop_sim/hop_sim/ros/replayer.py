@@ -12,9 +12,12 @@ defaults. Before the first message the replay waits (at most `wait_s`) until eve
 a subscriber, since DDS discovery on loopback takes from milliseconds to seconds; at the end
 it waits for reliable subscribers to acknowledge the last messages before leaving.
 
-A recording whose recorder was killed replays up to its last complete chunk. `run` is
-`hop replay`; with `summary_only` it prints `bag.reader.summarize` and starts no ROS.
-rclpy is imported where ROS starts, so this module loads without it.
+A recording whose recorder was killed replays up to its last complete chunk. Before ROS
+starts, one pass over the file checks every chunk (sizes, decompression, CRC32) and decodes
+every message, so a damaged file is an error naming the first damaged chunk or message and
+nothing of it is published; with `skip_damaged` the rest is replayed. `run` is `hop replay`;
+with `summary_only` it prints `bag.reader.summarize` (which decodes only the events) and
+starts no ROS. rclpy is imported where ROS starts, so this module loads without it.
 """
 
 import json
@@ -153,11 +156,12 @@ def replay(path: str | os.PathLike, *, rate: float = 1.0, loop: bool = False,
     (from a signal handler or another thread) ends the replay within a few ms. It runs in an
     rclpy context of its own, so it works in a process that uses rclpy already.
     `skip_damaged`: leave out damaged chunks and messages that do not decode (found by
-    `summarize`, which without it raises DamagedRecordingError for the first one).
+    `summarize` with ``decode_all``, which without it raises DamagedRecordingError for the
+    first one; a `summary` passed in must come from such a pass).
     Raises ReplayError for bad input, before ROS starts.
     """
     _check_pacing(rate, wait_s)
-    summary = summary or summarize(path, skip_damaged=skip_damaged)
+    summary = summary or summarize(path, skip_damaged=skip_damaged, decode_all=True)
     _check_span(summary, rate)
     selected = _checked_topics(summary, topics)
     stop = stop or threading.Event()
@@ -226,7 +230,7 @@ def run(path: str, *, rate: float, loop: bool, topics: Sequence[str] | None, wai
     `skip_damaged` the rest is summarised or replayed and what was skipped said on stderr."""
     _check_pacing(rate, wait_s)
     try:
-        summary = summarize(path, skip_damaged=skip_damaged)
+        summary = summarize(path, skip_damaged=skip_damaged, decode_all=not summary_only)
     except DamagedRecordingError as exc:
         raise ReplayError(f"{exc}; --skip-damaged {'summarises' if summary_only else 'replays'} "
                           "the rest") from None
