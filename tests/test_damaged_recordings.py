@@ -369,6 +369,28 @@ def test_a_huge_record_length_is_damage_in_a_closed_file_and_truncation_in_a_cut
     assert summary["message_count"] == sum(len(m) for _, _, m in chunks[:3])
 
 
+@pytest.mark.parametrize("opcode, kind, reason", [
+    (0x55, "chunk", "reading the file in order does not reach it (the summary's chunk index "
+                    "lists it)"),
+    (0x0F, "data end", "the footer puts the end of the data section elsewhere"),
+])
+def test_a_chunk_whose_opcode_is_damaged_is_found_through_the_chunk_index(
+        recording, tmp_path, capsys, opcode, kind, reason):
+    data = recording.read_bytes()
+    chunks = _chunks(recording)
+    offset, _, lost = chunks[4]
+    damaged = tmp_path / "opcode.mcap"
+    damaged.write_bytes(data[:offset] + bytes([opcode]) + data[offset + 1:])
+    code, _, err = _hop(capsys, "replay", damaged, "--summary")
+    assert code == 2
+    assert err == (f"hop: {damaged}: the {kind} at byte {offset} is damaged ({reason}); "
+                   "--skip-damaged summarises the rest\n")
+    code, out, err = _hop(capsys, "replay", damaged, "--summary", "--json", "--skip-damaged")
+    summary = json.loads(out)
+    assert code == 0 and summary["message_count"] == 1 + 2 * STATES - len(lost)
+    assert summary["closed_cleanly"] and [d["offset"] for d in summary["damaged"]] == [offset]
+
+
 def _chunk_with(chunk: Chunk, *, size: int, data: bytes) -> bytes:
     name = chunk.compression.encode()
     body = (struct.pack("<QQQII", chunk.message_start_time, chunk.message_end_time, size,

@@ -258,6 +258,7 @@ class RecordingFile:
         self.closed_cleanly = False
         self.metadata: dict[str, dict[str, str]] = {}
         self.damaged: list[DamagedRecord] = []
+        self._gaps: list[tuple[int, int]] = []
 
     def messages(self) -> Iterator[tuple[Channel, Schema | None, Message]]:
         schemas: dict[int, Schema] = {}
@@ -265,6 +266,8 @@ class RecordingFile:
         self.truncated = self.closed_cleanly = False
         self.damaged = []
         self.size_bytes = os.fstat(self._file.fileno()).st_size
+        self._gaps = []
+        seen_chunks: set[int] = set()
         last_chunk_damaged = False
         for offset, opcode, body in self._data_records():
             if opcode == Opcode.MESSAGE_INDEX and last_chunk_damaged:
@@ -275,6 +278,8 @@ class RecordingFile:
             if opcode not in (Opcode.CHUNK, *_PARSED, Opcode.MESSAGE):
                 continue
             last_chunk_damaged = False
+            if opcode == Opcode.CHUNK:
+                seen_chunks.add(offset)
             try:
                 records = _chunk_records(body) if opcode == Opcode.CHUNK else [_parse(opcode, body)]
             except _Damage as exc:
@@ -296,6 +301,7 @@ class RecordingFile:
                     schemas[record.id] = record
                 elif isinstance(record, Metadata):
                     self.metadata[record.name] = record.metadata
+        self._check_index(seen_chunks)
 
     def _damaged(self, record: DamagedRecord) -> None:
         if not self.skip_damaged:
@@ -310,37 +316,61 @@ class RecordingFile:
         """(byte offset, opcode, body) of each record before the DataEnd, in file order; then
         looks at the footer (`_tail`)."""
         offset = len(MCAP0_MAGIC)
-        while True:
+        while offset is not None:
             head = self._read_at(offset, RECORD_HEAD.size)
             if len(head) < RECORD_HEAD.size:
                 self.truncated = True
                 return
             opcode, length = RECORD_HEAD.unpack(head)
-            if offset + RECORD_HEAD.size + length > self.size_bytes:
-                offset = self._past_the_end(offset, opcode, length)
-                if offset is None:
+            end = offset + RECORD_HEAD.size + length
+            if end > self.size_bytes:
+                offset = self._resync(offset, opcode, f"it declares {length} bytes, past the end "
+                                                      "of the file")
+            elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
+                if self._ends_data_section(offset, opcode, end):
+                    self._tail()
                     return
-                continue
-            if opcode in (Opcode.DATA_END, Opcode.FOOTER):
-                self._tail()
-                return
-            yield offset, opcode, self._file.read(length)
-            offset += RECORD_HEAD.size + length
+                offset = self._resync(offset, opcode, "the footer puts the end of the data "
+                                                      "section elsewhere")
+            else:
+                yield offset, opcode, self._file.read(length)
+                offset = end
 
-    def _past_the_end(self, offset: int, opcode: int, length: int) -> int | None:
-        """Where to go on after a record whose length runs past the end of the file: nowhere
-        when the file is truncated (it has no footer), else the next indexed chunk, if any."""
+    def _ends_data_section(self, offset: int, opcode: int, end: int) -> bool:
+        """Whether a DataEnd (ending at `end`) or Footer record at `offset` is where the footer
+        says the data section ends; anywhere in a file that has no footer."""
+        footer = self._footer()
+        if footer is None:
+            return True
+        footer_at = self.size_bytes - FOOTER_BYTES
+        return offset == footer_at if opcode == Opcode.FOOTER else end == (footer[0] or footer_at)
+
+    def _resync(self, offset: int, opcode: int, reason: str) -> int | None:
+        """Where to go on after a record that breaks the file's framing: nowhere when the file
+        is truncated (it has no footer), else the next chunk of the summary's chunk index."""
         footer = self._footer()
         if footer is None:
             self.truncated = True
             return None
-        self._damaged(DamagedRecord(offset, _record_kind(opcode),
-                                    f"it declares {length} bytes, past the end of the file"))
+        self._damaged(DamagedRecord(offset, _record_kind(opcode), reason))
         resume = next((start for start in self._chunk_starts(footer) if offset < start < footer[0]),
                       None)
         if resume is None:
             self.closed_cleanly = footer[0] != 0
+        self._gaps.append((offset, footer[0] if resume is None else resume))
         return resume
+
+    def _check_index(self, seen: set[int]) -> None:
+        """Every chunk the summary's chunk index lists was read (good or damaged) or lies in a
+        part skipped for damage: a chunk whose record head was damaged (its opcode) is read
+        past as an unknown record, and only the index tells it was there."""
+        footer = self._footer()
+        if footer is None or not footer[0]:
+            return
+        for start in self._chunk_starts(footer):
+            if start not in seen and not any(a <= start < b for a, b in self._gaps):
+                self._damaged(DamagedRecord(start, "chunk", "reading the file in order does not "
+                                            "reach it (the summary's chunk index lists it)"))
 
     def _tail(self) -> None:
         """After the DataEnd: the summary section is not needed for reading, so only the
