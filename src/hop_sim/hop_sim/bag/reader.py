@@ -13,9 +13,10 @@ before its messages are used: its declared sizes, its decompression and the CRC3
 records. A chunk or record that fails (bytes flipped on a disk or in a copy) raises
 `DamagedRecordingError` naming its byte offset, or with ``skip_damaged`` is left out and
 listed in `RecordingFile.damaged`, with the count of messages it held when the file's message
-indexes tell it. A record whose length runs past the end of a file that still ends with its
-footer is damage, not truncation; reading goes on at the next chunk the summary section
-indexes.
+indexes tell it. In a file that still ends with its footer, a record whose length runs past
+the end of the file, or a DataEnd where the footer does not put it, is damage, not
+truncation (reading goes on at the next chunk of the summary's chunk index), and so is an
+indexed chunk that reading in order did not reach.
 """
 
 import io
@@ -460,9 +461,9 @@ def summarize(path: str | os.PathLike, *, skip_damaged: bool = False,
               decode_all: bool = False) -> RecordingSummary:
     """One pass over the recording: counts, time span, take-off and landing events.
 
-    The events are decoded, and with ``decode_all`` every message (about 75 us each). A
-    damaged chunk or a message that does not decode raises DamagedRecordingError; with
-    ``skip_damaged`` they are left out of the counts and listed in `damaged` and `undecodable`."""
+    The events are decoded, and with ``decode_all`` every message. A damaged chunk or a
+    message that does not decode raises DamagedRecordingError; with ``skip_damaged`` they are
+    left out of the counts and listed in `damaged` and `undecodable`."""
     decoders = Decoders(path)
     with RecordingFile(path, skip_damaged=skip_damaged) as recording:
         summary = RecordingSummary(recording.path, recording.size_bytes)

@@ -157,7 +157,8 @@ def replay(path: str | os.PathLike, *, rate: float = 1.0, loop: bool = False,
     rclpy context of its own, so it works in a process that uses rclpy already.
     `skip_damaged`: leave out damaged chunks and messages that do not decode (found by
     `summarize` with ``decode_all``, which without it raises DamagedRecordingError for the
-    first one; a `summary` passed in must come from such a pass).
+    first one). A `summary` passed in is used as it is: one made without ``decode_all`` (of
+    a file the caller trusts, such as one it just recorded) saves that pass.
     Raises ReplayError for bad input, before ROS starts.
     """
     _check_pacing(rate, wait_s)
