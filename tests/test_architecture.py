@@ -32,6 +32,7 @@ LAYERS = {
     "hop_sim.config": (0, "base"),
     "hop_sim.errors": (0, "base"),
     "hop_sim.share": (0, "base"),
+    "hop_sim.files": (0, "base"),
     "hop_sim.model": (1, "model"),
     "hop_sim.sim": (2, "sim"),
     "hop_sim.scenario": (3, "scenario"),

@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
+from hop_sim import files  # noqa: E402
 from hop_sim.bag.errors import ReplayError  # noqa: E402
 from hop_sim.bag.reader import Decoders, RecordingFile, _stamp_s  # noqa: E402
 
@@ -180,5 +181,5 @@ def recording_figure(path: str | pathlib.Path) -> Figure:
 
 def plot_recording(path: str | pathlib.Path, out: str | pathlib.Path) -> None:
     fig = recording_figure(path)
-    fig.savefig(out, dpi=110)
+    files.save_figure(fig, out, dpi=110)
     plt.close(fig)

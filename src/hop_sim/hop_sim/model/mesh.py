@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from hop_sim import files
 from hop_sim.model.rockpack import prototypes
 from hop_sim.model.terrain import FlatTerrain, RockTerrain
 
@@ -86,5 +87,5 @@ def export_terrain_mesh(terrain: FlatTerrain | RockTerrain, path: str | pathlib.
     if fmt not in MESH_FORMATS:
         raise ValueError(f"{path}: unsupported mesh format {path.suffix!r} (use .stl, .obj or .glb)")
     mesh = terrain_mesh(terrain)
-    mesh.export(str(path), file_type=fmt)
+    files.write(path, mesh.export(file_type=fmt))
     return mesh

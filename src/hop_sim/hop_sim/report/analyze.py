@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from hop_sim import __version__
+from hop_sim import __version__, files
 from hop_sim.report import control, paper
 from hop_sim.report.part import PartReport, terrain_label
 
@@ -39,9 +39,9 @@ def analyze(study, rows: list[dict], out: pathlib.Path, outcome=None) -> dict[st
                "ok": sum(r["ok"] for r in rows), "parts": {n: r.numbers for n, r in reports.items()},
                "figures": [f for r in reports.values() for f in r.figures]}
     report_path = out / "report.md"
-    report_path.write_text(_markdown(study, rows, reports, outcome))
+    files.write(report_path, _markdown(study, rows, reports, outcome))
     summary["report"] = str(report_path)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=json_default))
+    files.write(out / "summary.json", json.dumps(summary, indent=1, default=json_default))
     summary["summary"] = str(out / "summary.json")
     return summary
 

@@ -8,6 +8,7 @@ import math
 import pathlib
 import textwrap
 
+from hop_sim import files
 from hop_sim.config import is_number, unit_of
 from hop_sim.report.part import terrain_label
 
@@ -36,7 +37,7 @@ def save(fig, folder: pathlib.Path, stem: str) -> list[str]:
     paths = []
     for suffix in ("png", "svg"):
         path = folder / f"{stem}.{suffix}"
-        fig.savefig(path, dpi=150)
+        files.save_figure(fig, path, dpi=150)
         paths.append(str(path))
     return paths
 

@@ -24,6 +24,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
+from hop_sim import files  # noqa: E402
 from hop_sim.sim.hop import HopResult, takeoff_angle, up_direction  # noqa: E402
 
 ANGLE_MIN_FRACTION = 0.02
@@ -155,5 +156,5 @@ def _title(cfg: dict, result: HopResult) -> str:
 def plot_takeoff(scenario, result: HopResult, path: str | pathlib.Path, flights=()) -> None:
     """Write ``takeoff_figure`` to ``path`` (PNG)."""
     fig = takeoff_figure(scenario, result, flights)
-    fig.savefig(path, dpi=110)
+    files.save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -3,6 +3,11 @@ study file, prepare the output folder, run what is not yet finished (``runner.ru
 the rows back, export ``results.csv`` (and ``control.csv`` when a part is a control part), and
 write the figures, ``report.md`` and ``summary.json`` (``hop_sim.report.analyze``).
 
+Everything that can be checked is checked before the first run: the study file
+(``spec.load_study``), the output folder, what is at the names the study writes and the results
+database (``store.prepare_output``). An output file that still cannot be written afterwards is a
+``StudyError`` naming it; the finished rows stay in the database.
+
 The run phase ends on SIGTERM as on Ctrl-C, also where SIGINT was inherited as ignored (a study
 started in the background of a non-interactive shell): the cluster is shut down, the finished
 rows are kept, and ``Interrupted`` says how many there are.
@@ -20,8 +25,8 @@ from typing import Any
 
 from hop_sim.report.analyze import analyze
 from hop_sim.study.runner import Outcome, run_study
-from hop_sim.study.spec import Study, load_study
-from hop_sim.study.store import ResultStore, export_control_csv, export_csv, load_rows, prepare_output
+from hop_sim.study.spec import Study, StudyError, load_study
+from hop_sim.study.store import DATABASE, ResultStore, export_control_csv, export_csv, load_rows, prepare_output
 
 
 class Interrupted(Exception):
@@ -48,7 +53,7 @@ class StudyReport:
 
     @property
     def results(self) -> pathlib.Path:
-        return self.out / "results.sqlite"
+        return self.out / DATABASE
 
     def as_json(self) -> dict[str, Any]:
         """The object ``hop study --json`` prints."""
@@ -98,16 +103,20 @@ def run_and_report(source: Study | str | os.PathLike, out: str | os.PathLike | N
         with _stop_on_signals():
             outcome = run_study(study, out, workers=workers, scheduler=scheduler, progress=progress)
     except KeyboardInterrupt:
-        with ResultStore(out / "results.sqlite") as store:
+        with ResultStore(out / DATABASE) as store:
             done = len(store.finished_ids() & {run.id for run in study.runs})
-        raise Interrupted(study, out / "results.sqlite", done) from None
+        raise Interrupted(study, out / DATABASE, done) from None
     lap("run")
     rows = load_rows(out, [run.id for run in study.runs])
     lap("rows")
-    csv_path = export_csv(rows, out / "results.csv", study.varied_keys)
-    if any("method" in r for r in rows):
-        export_control_csv(rows, out / "control.csv")
-    lap("export")
-    summary = analyze(study, rows, out, outcome)
+    try:
+        csv_path = export_csv(rows, out / "results.csv", study.varied_keys)
+        if any("method" in r for r in rows):
+            export_control_csv(rows, out / "control.csv")
+        lap("export")
+        summary = analyze(study, rows, out, outcome)
+    except OSError as exc:
+        raise StudyError(f"{exc.filename or out}: cannot write ({exc.strerror or exc}); "
+                         f"the {len(rows)} finished runs are kept in {out / DATABASE}") from None
     lap("analysis")
     return StudyReport(study, out, outcome, rows, csv_path, summary, phases)

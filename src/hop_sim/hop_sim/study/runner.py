@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from hop_sim.study import tasks
 from hop_sim.study.spec import Run, Study, StudyError
-from hop_sim.study.store import ResultStore
+from hop_sim.study.store import DATABASE, ResultStore
 
 #: Scheduler options for a LocalCluster: no dashboard, its HTTP routes on a free loopback port.
 LOOPBACK_HTTP = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
@@ -129,7 +129,7 @@ def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, sc
     from distributed import as_completed
 
     started = time.monotonic()
-    with ResultStore(out / "results.sqlite") as store:
+    with ResultStore(out / DATABASE) as store:
         store.record_study(study)
         done = store.finished_ids()
         todo = [run for run in study.runs if run.id not in done]

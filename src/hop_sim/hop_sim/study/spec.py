@@ -59,8 +59,10 @@ parameters cannot express; its ``base`` and ``set`` hold ordinary config keys.
 Validation (``load_study``) happens before any run: unknown keys in the file or in the config,
 wrong types and out-of-range values (each distinct config is built with the flat terrain, which
 checks every key but the rock field's; the rock field's spec is checked on its own), an empty
-grid, an unknown preset, a position off the terrain. Errors are ``StudyError``, one line
-naming the file and where in it. ``store.prepare_output`` checks that the output folder is writable.
+grid, an unknown preset, a position off the terrain, a seed over ``MAX_SEED``, an integer
+beyond the floats' range, more than ``MAX_RUNS`` runs (counted before they are expanded). Errors
+are ``StudyError``, one line naming the file and where in it. ``store.prepare_output`` checks the
+output folder and its results database before any run.
 
 Each run has an id, the first 16 hex digits of the SHA-256 of the canonical JSON of its inputs
 (its part's name and its full merged configuration, which holds the terrain preset and seed and
@@ -88,6 +90,8 @@ import json
 import math
 import pathlib
 import re
+import reprlib
+import sys
 import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -107,6 +111,10 @@ CONTROL_KEYS = {"targets_m", "methods", "headings_rad", "heading_seed", "follow"
                 "beta_max_rad_s2", "g_m_s2"}
 FITS = ("none", "proportional")
 DEFAULT_MARGIN_M = 0.25
+#: The most runs a study may hold (all parts together), checked before they are expanded.
+MAX_RUNS = 1_000_000
+#: The largest seed (terrain, positions, headings): SQLite's INTEGER, as ``terrain.seed``'s range.
+MAX_SEED = 2**63 - 1
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 _TOP_KEYS = {"name", "description", "config", "base", "output", "parts"}
 _PART_KEYS = {"name", "analysis", "terrains", "seeds", "set", "grid", "positions", "fit", "control"}
@@ -114,6 +122,9 @@ _POSITION_KEYS = {"random", "seed", "margin_m"}
 # Keys a study sets through its own fields; in base / set / grid they would be ambiguous.
 _TERRAIN_KEYS = ("terrain.preset", "terrain.seed")
 _POSITION_CONFIG_KEYS = ("start.x_m", "start.y_m")
+# How a value shows in a message (as ConfigError shows it): cut short when no one would type it.
+_SHOWN = reprlib.Repr()
+_SHOWN.maxstring = _SHOWN.maxother = _SHOWN.maxlong = 80
 
 
 class StudyError(HopError, ValueError):
@@ -226,16 +237,41 @@ class Study:
 
 # --- loading and validation -------------------------------------------------------------
 
-def _number(where: str, value: Any, *, integer: bool = False, minimum: float | None = None) -> float | int:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if ok and integer:
-        ok = float(value) == int(value)
-    if ok and minimum is not None:
-        ok = value >= minimum
+def _bad(where: str, value: Any, allowed: str) -> StudyError:
+    """``where = value: allowed``, the value cut short as ``ConfigError`` shows it."""
+    return StudyError(str(ConfigError(where, value, allowed)))
+
+
+def _is_number(value: Any) -> bool:
+    """A finite int or float (an int beyond the floats' range is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    return abs(value) <= sys.float_info.max if isinstance(value, int) else math.isfinite(value)
+
+
+def _number(where: str, value: Any, *, integer: bool = False, minimum: float | None = None,
+            maximum: float | None = None) -> float | int:
+    ok = _is_number(value) and (not integer or float(value) == int(value))
+    ok = ok and (minimum is None or value >= minimum) and (maximum is None or value <= maximum)
     if not ok:
+        if integer and minimum is not None and maximum is not None:
+            raise _bad(where, value, f"must be an integer in {minimum:d} .. {maximum:d}")
         kind = "an integer" if integer else "a finite number"
-        raise StudyError(f"{where} = {value!r}: must be {kind}" + (f" >= {minimum:g}" if minimum is not None else ""))
+        raise _bad(where, value, f"must be {kind}" + (f" >= {minimum:g}" if minimum is not None else ""))
     return int(value) if integer else float(value)
+
+
+def _seed(where: str, value: Any) -> int:
+    return _number(where, value, integer=True, minimum=0, maximum=MAX_SEED)
+
+
+def _numbers_fit(where: str, layer: Mapping[str, Any]) -> None:
+    """Every number in a layer of config values (and in its lists) within the floats' range, so
+    that the config's checks can compare it."""
+    for key, value in layer.items():
+        for item in value if isinstance(value, list) else [value]:
+            if isinstance(item, int) and not isinstance(item, bool) and not _is_number(item):
+                raise _bad(f"{where}{key}", value, "must be a finite number")
 
 
 def _mapping(where: str, value: Any) -> dict[str, Any]:
@@ -243,13 +279,15 @@ def _mapping(where: str, value: Any) -> dict[str, Any]:
         return {}
     if not isinstance(value, Mapping):
         raise StudyError(f"{where}: must be a mapping of config keys to values")
-    return config.flatten(value)
+    flat = config.flatten(value)
+    _numbers_fit(f"{where}.", flat)
+    return flat
 
 
 def _unknown(where: str, given: Mapping[str, Any], allowed: set[str]) -> None:
     extra = sorted(set(given) - allowed)
     if extra:
-        raise StudyError(f"{where}: unknown key {extra[0]!r} (allowed: {', '.join(sorted(allowed))})")
+        raise StudyError(f"{where}: unknown key {_SHOWN.repr(extra[0])} (allowed: {', '.join(sorted(allowed))})")
 
 
 def _positions(where: str, value: Any) -> Positions:
@@ -259,14 +297,14 @@ def _positions(where: str, value: Any) -> Positions:
         _unknown(where, value, _POSITION_KEYS)
         if "random" not in value:
             raise StudyError(f"{where}: needs 'random: N' (or give a list of [x, y] points)")
-        return Positions(random=_number(f"{where}.random", value["random"], integer=True, minimum=1),
-                         seed=_number(f"{where}.seed", value.get("seed", 0), integer=True, minimum=0),
+        return Positions(random=_number(f"{where}.random", value["random"], integer=True, minimum=1, maximum=MAX_RUNS),
+                         seed=_seed(f"{where}.seed", value.get("seed", 0)),
                          margin_m=_number(f"{where}.margin_m", value.get("margin_m", DEFAULT_MARGIN_M), minimum=0))
     if isinstance(value, list) and value:
         points = []
         for i, p in enumerate(value):
             if not (isinstance(p, list) and len(p) in (2, 3)):
-                raise StudyError(f"{where}[{i}] = {p!r}: must be [x, y] or [x, y, yaw] (m, m, rad)")
+                raise _bad(f"{where}[{i}]", p, "must be [x, y] or [x, y, yaw] (m, m, rad)")
             xs = [_number(f"{where}[{i}]", c) for c in p]
             points.append((xs[0], xs[1], xs[2] if len(xs) == 3 else None))
         return Positions(points=tuple(points))
@@ -279,39 +317,29 @@ def _part(where: str, raw: Any, names: set[str]) -> Part:
     _unknown(where, raw, _PART_KEYS)
     name = raw.get("name")
     if not (isinstance(name, str) and _NAME.match(name)):
-        raise StudyError(f"{where}.name = {name!r}: must be a name of letters, digits, '_' or '-'")
+        raise _bad(f"{where}.name", name, "must be a name of letters, digits, '_' or '-'")
     if name in names:
         raise StudyError(f"{where}.name = {name!r}: another part has this name")
     where = f"{where} ({name})"
     analysis = raw.get("analysis", "sweep")
-    if analysis not in ANALYSES:
-        raise StudyError(f"{where}.analysis = {analysis!r}: must be one of {', '.join(ANALYSES)}")
+    if not (isinstance(analysis, str) and analysis in ANALYSES):
+        raise _bad(f"{where}.analysis", analysis, f"must be one of {', '.join(ANALYSES)}")
     terrains = raw.get("terrains")
     if not (isinstance(terrains, list) and terrains):
         raise StudyError(f"{where}.terrains: must be a non-empty list of presets ({', '.join(PRESETS)})")
     for preset in terrains:
-        if preset not in PRESETS:
-            raise StudyError(f"{where}.terrains: unknown preset {preset!r} (available: {', '.join(PRESETS)})")
+        if not (isinstance(preset, str) and preset in PRESETS):
+            raise StudyError(f"{where}.terrains: unknown preset {_SHOWN.repr(preset)} (available: {', '.join(PRESETS)})")
     seeds = raw.get("seeds", [0])
     if not (isinstance(seeds, list) and seeds):
         raise StudyError(f"{where}.seeds: must be a non-empty list of integers >= 0")
-    seeds = [_number(f"{where}.seeds", s, integer=True, minimum=0) for s in seeds]
+    seeds = [_seed(f"{where}.seeds", s) for s in seeds]
     overrides = _mapping(f"{where}.set", raw.get("set"))
-    grid_raw = raw.get("grid")
-    grid: dict[str, tuple[Any, ...]] = {}
-    if "grid" in raw:
-        if not (isinstance(grid_raw, Mapping) and grid_raw):
-            raise StudyError(f"{where}.grid: empty; give at least one config key with a list of values")
-        for key, values in grid_raw.items():
-            if not (isinstance(values, list) and values):
-                raise StudyError(f"{where}.grid.{key}: empty; must be a non-empty list of values")
-            if len(set(map(repr, values))) != len(values):
-                raise StudyError(f"{where}.grid.{key}: repeats a value")
-            grid[str(key)] = tuple(values)
+    grid = _grid(f"{where}.grid", raw["grid"]) if "grid" in raw else {}
     positions = _positions(f"{where}.positions", raw.get("positions"))
     fit = raw.get("fit", "none")
     if fit not in FITS:
-        raise StudyError(f"{where}.fit = {fit!r}: must be one of {', '.join(FITS)}")
+        raise _bad(f"{where}.fit", fit, f"must be one of {', '.join(FITS)}")
     if fit != "none" and analysis != "sweep":
         raise StudyError(f"{where}.fit: only for analysis: sweep")
     for key in _TERRAIN_KEYS:
@@ -340,6 +368,24 @@ def _part(where: str, raw: Any, names: set[str]) -> Part:
     return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit, control)
 
 
+def _grid(where: str, raw: Any) -> dict[str, tuple[Any, ...]]:
+    if not isinstance(raw, Mapping):
+        raise StudyError(f"{where}: must be a mapping of config keys to non-empty lists of values")
+    if not raw:
+        raise StudyError(f"{where}: empty; give at least one config key with a list of values")
+    grid: dict[str, tuple[Any, ...]] = {}
+    for key, values in raw.items():
+        if isinstance(values, list) and not values:
+            raise StudyError(f"{where}.{key}: empty; must be a non-empty list of values")
+        if not isinstance(values, list):
+            raise _bad(f"{where}.{key}", values, "must be a non-empty list of values")
+        if len(set(map(repr, values))) != len(values):
+            raise StudyError(f"{where}.{key}: repeats a value")
+        grid[str(key)] = tuple(values)
+    _numbers_fit(f"{where}.", {key: list(values) for key, values in grid.items()})
+    return grid
+
+
 def _control(where: str, raw: Any) -> Control:
     if not isinstance(raw, Mapping):
         raise StudyError(f"{where}: must be a mapping with targets_m, methods, ...")
@@ -349,13 +395,16 @@ def _control(where: str, raw: Any) -> Control:
         raise StudyError(f"{where}.targets_m: must be a non-empty list of distances (m)")
     targets = [_number(f"{where}.targets_m", t) for t in targets]
     if min(targets) <= 0 or len(set(targets)) != len(targets):
-        raise StudyError(f"{where}.targets_m = {targets!r}: must be distinct distances > 0 (m)")
+        raise _bad(f"{where}.targets_m", targets, "must be distinct distances > 0 (m)")
     methods = raw.get("methods", list(Control.methods))
-    if not (isinstance(methods, list) and methods) or len(set(methods)) != len(methods):
+    if not (isinstance(methods, list) and methods):
         raise StudyError(f"{where}.methods: must be a non-empty list of distinct methods ({', '.join(CONTROL_METHODS)})")
     for method in methods:
-        if method not in CONTROL_METHODS:
-            raise StudyError(f"{where}.methods: unknown method {method!r} (available: {', '.join(CONTROL_METHODS)})")
+        if not (isinstance(method, str) and method in CONTROL_METHODS):
+            raise StudyError(f"{where}.methods: unknown method {_SHOWN.repr(method)} "
+                             f"(available: {', '.join(CONTROL_METHODS)})")
+    if len(set(methods)) != len(methods):
+        raise StudyError(f"{where}.methods: must be a non-empty list of distinct methods ({', '.join(CONTROL_METHODS)})")
     headings = raw.get("headings_rad", "random")
     if headings == "random":
         headings = None
@@ -364,17 +413,17 @@ def _control(where: str, raw: Any) -> Control:
         if len(set(headings)) != len(headings):
             raise StudyError(f"{where}.headings_rad: repeats a value")
     else:
-        raise StudyError(f"{where}.headings_rad = {headings!r}: must be random or a non-empty list of angles (rad)")
+        raise _bad(f"{where}.headings_rad", headings, "must be random or a non-empty list of angles (rad)")
     follow = raw.get("follow", "touchdown")
     if follow not in ("touchdown", "rest"):
-        raise StudyError(f"{where}.follow = {follow!r}: must be touchdown or rest")
+        raise _bad(f"{where}.follow", follow, "must be touchdown or rest")
     beta_trial = _number(f"{where}.beta_trial_rad_s2", raw.get("beta_trial_rad_s2", Control.beta_trial_rad_s2))
     beta_max = _number(f"{where}.beta_max_rad_s2", raw.get("beta_max_rad_s2", Control.beta_max_rad_s2))
     for key, value in (("beta_trial_rad_s2", beta_trial), ("beta_max_rad_s2", beta_max)):
         if value <= 0:
             raise StudyError(f"{where}.{key} = {value!r}: must be > 0")
     return Control(targets_m=tuple(targets), methods=tuple(methods), headings_rad=headings,
-                   heading_seed=_number(f"{where}.heading_seed", raw.get("heading_seed", 0), integer=True, minimum=0),
+                   heading_seed=_seed(f"{where}.heading_seed", raw.get("heading_seed", 0)),
                    follow=follow, beta_trial_rad_s2=beta_trial, beta_max_rad_s2=beta_max,
                    g_m_s2=_number(f"{where}.g_m_s2", raw.get("g_m_s2", 0.0), minimum=0))
 
@@ -414,21 +463,22 @@ def load_study(path: str | pathlib.Path) -> Study:
     _unknown(str(path), document, _TOP_KEYS)
     name = document.get("name")
     if not (isinstance(name, str) and _NAME.match(name)):
-        raise StudyError(f"{path}: name = {name!r}: must be a name of letters, digits, '_' or '-'")
+        raise _bad(f"{path}: name", name, "must be a name of letters, digits, '_' or '-'")
     description = document.get("description", "")
     if not isinstance(description, str):
         raise StudyError(f"{path}: description: must be text")
     output = document.get("output", f"out/{name}")
-    if not isinstance(output, str) or not output:
-        raise StudyError(f"{path}: output = {output!r}: must be a folder path")
+    if not isinstance(output, str) or not output or "\0" in output:
+        raise _bad(f"{path}: output", output, "must be a folder path")
     file_layer: dict[str, Any] = {}
     if document.get("config") is not None:
-        if not isinstance(document["config"], str):
-            raise StudyError(f"{path}: config: must be the path of a ROS 2 parameter file")
+        if not isinstance(document["config"], str) or "\0" in document["config"]:
+            raise _bad(f"{path}: config", document["config"], "must be the path of a ROS 2 parameter file")
         try:
             file_layer = config.parameters_from_file(path.parent / document["config"])
         except ConfigError as exc:
             raise StudyError(f"{path}: config: {exc}") from None
+        _numbers_fit(f"{path}: config: ", file_layer)
     base = _mapping(f"{path}: base", document.get("base"))
     for key in _TERRAIN_KEYS:
         if key in base:
@@ -439,6 +489,9 @@ def load_study(path: str | pathlib.Path) -> Study:
     parts: list[Part] = []
     for i, raw in enumerate(raw_parts):
         parts.append(_part(f"{path}: parts[{i}]", raw, {p.name for p in parts}))
+    total = sum(_run_count(part) for part in parts)
+    if total > MAX_RUNS:
+        raise StudyError(f"{path}: parts: {total} runs; a study holds at most {MAX_RUNS} (split it into several)")
     study = Study(name=name, description=description.strip(), path=path, base=base, parts=tuple(parts),
                   output=pathlib.Path(output), runs=(), text=text)
     runs = tuple(_expand(study, file_layer))
@@ -449,6 +502,16 @@ def load_study(path: str | pathlib.Path) -> Study:
                              f"{seen[run.id].index} (a repeated grid value or position)")
         seen[run.id] = run
     return dataclasses.replace(study, runs=runs)
+
+
+def _run_count(part: Part) -> int:
+    """How many runs ``part`` expands into (``_expand``), without expanding it."""
+    positions = part.positions.random or len(part.positions.points) or 1
+    count = len(part.terrains) * len(part.seeds) * positions * math.prod(len(v) for v in part.grid.values())
+    if part.control is not None:
+        headings = 1 if part.control.headings_rad is None else len(part.control.headings_rad)
+        count *= headings * len(part.control.targets_m) * len(part.control.methods)
+    return count
 
 
 def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
@@ -466,6 +529,7 @@ def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
             except ConfigError as exc:
                 raise StudyError(f"{where}: {exc}") from None
             _check_rock_field(where, terrain_cfg)
+            _check_room(where, terrain_cfg, part.positions)
             for p, start in enumerate(part.positions.draw(terrain_cfg["terrain.size_m"], seed, preset)):
                 for point in grid_points:
                     overrides = {**layer, **point, "terrain.preset": preset, "terrain.seed": seed, **start}
@@ -519,6 +583,10 @@ def _check_position(where: str, cfg: dict[str, Any], radius: float, positions: P
     for key in ("start.x_m", "start.y_m"):
         if abs(cfg[key]) > limit:
             raise StudyError(f"{where}: {key} = {cfg[key]:g}: off the terrain; the rover fits for |{key}| <= {limit:.3f}")
+
+
+def _check_room(where: str, cfg: dict[str, Any], positions: Positions) -> None:
+    """Random positions need room on the terrain square, less their margin (flat ground too)."""
     if positions.random and 0.5 * cfg["terrain.size_m"] - positions.margin_m <= 0:
         raise StudyError(f"{where}.positions.margin_m = {positions.margin_m:g}: leaves no room on the "
                          f"{cfg['terrain.size_m']:g} m terrain")

@@ -34,20 +34,32 @@ and a killed writer leaves every committed row intact):
 - table ``studies``: the study file's text each time it was run, with the time.
 
 A run is inserted once (``INSERT OR IGNORE`` on the id): a rerun, or two writers, never repeat it.
+
+An existing ``results.sqlite`` is used only if it is a regular file (not a link, a folder or a
+pipe; nor are its ``-wal``, ``-shm`` and ``-journal`` files), SQLite reads it, it holds no table
+but these three, each with the columns above, and (``check_results``, before a study's runs) its
+pages pass SQLite's ``quick_check``; else ``StudyError`` names the file and what is wrong with
+it, and the file is left as it was. The other outputs (``results.csv``, ``control.csv``,
+``report.md``, ``summary.json``, ``figures/``) are written by ``hop_sim.files``: whole or not at
+all, replacing a link at their name rather than writing through it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime
+import functools
 import json
 import math
 import os
 import pathlib
 import sqlite3
+import stat
 from collections.abc import Iterable
 from typing import Any
 
+from hop_sim import files
 from hop_sim.study.spec import StudyError
 
 INPUT_COLUMNS = ("id", "study", "part", "idx", "terrain", "terrain_seed", "x_m", "y_m", "yaw_rad",
@@ -89,19 +101,112 @@ CREATE TABLE IF NOT EXISTS runs (
 CREATE TABLE IF NOT EXISTS studies (name TEXT NOT NULL, text TEXT NOT NULL, started_utc TEXT NOT NULL);
 """ + (f"CREATE TABLE IF NOT EXISTS control_runs ("
        f"{', '.join(_column(c) for c in CONTROL_INPUT_COLUMNS + CONTROL_OUTPUT_COLUMNS)});\n")
+_TABLES = ("runs", "studies", "control_runs")
 
 
-def prepare_output(out: str | pathlib.Path) -> pathlib.Path:
-    """Create the output folder and prove it writable (a probe file), or ``StudyError``."""
+#: The files a study writes beside its database: each may be absent, a file or a link (replaced).
+OUTPUT_FILES = ("results.csv", "control.csv", "report.md", "summary.json")
+FIGURES = "figures"
+DATABASE = "results.sqlite"
+#: SQLite's companions of the database, written through whatever is at their names.
+_COMPANIONS = ("-wal", "-shm", "-journal")
+#: How many column names a message lists before "and N more".
+_LISTED = 5
+
+
+def prepare_output(out: str | os.PathLike) -> pathlib.Path:
+    """Create the output folder, prove it writable (a temporary file), check what is already
+    at the names the study writes and check its results database (``check_results``); the
+    folder, or ``StudyError``. Nothing in the folder is changed but a new database."""
+    if os.fspath(out) == "":
+        raise StudyError("--out '': an empty path; give the output folder")
     out = pathlib.Path(out)
-    probe = out / f".write-probe-{os.getpid()}"
     try:
         out.mkdir(parents=True, exist_ok=True)
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise StudyError(f"--out {out}: output folder not writable ({exc.strerror or exc})") from None
+        files.probe_folder(out)
+    except FileExistsError:
+        raise StudyError(f"--out {out}: exists and is not a folder") from None
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise StudyError(f"--out {out}: output folder not writable ({reason})") from None
+    for name in OUTPUT_FILES:
+        mode = _mode(out / name)
+        if mode is not None and stat.S_ISDIR(mode):
+            raise StudyError(f"{out / name}: is a folder; the study writes a file there")
+    mode = _mode(out / FIGURES)
+    if mode is not None and stat.S_ISLNK(mode):
+        raise StudyError(f"{out / FIGURES}: is a symbolic link; the study writes its figures into a real folder there")
+    if mode is not None and not stat.S_ISDIR(mode):
+        raise StudyError(f"{out / FIGURES}: is not a folder; the study writes its figures into a folder there")
+    check_results(out / DATABASE)
     return out
+
+
+def _mode(path: pathlib.Path) -> int | None:
+    """``path``'s own mode (a link's, not its target's), None when nothing is there."""
+    try:
+        return path.lstat().st_mode
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise StudyError(f"{path}: cannot be read ({exc.strerror})") from None
+
+
+def _check_file(path: pathlib.Path) -> None:
+    """The database and its companions are regular files, where they exist."""
+    for name in (path, *(path.with_name(path.name + suffix) for suffix in _COMPANIONS)):
+        mode = _mode(name)
+        if mode is None or stat.S_ISREG(mode):
+            continue
+        if stat.S_ISLNK(mode):
+            raise StudyError(f"{name}: is a symbolic link; the results database must be a regular file "
+                             "in the output folder")
+        if stat.S_ISDIR(mode):
+            raise StudyError(f"{name}: is a folder, not a results database")
+        raise StudyError(f"{name}: not a regular file; the results database must be one")
+
+
+def _listed(names: list[str]) -> str:
+    more = f" and {len(names) - _LISTED} more" if len(names) > _LISTED else ""
+    return ", ".join(names[:_LISTED]) + more
+
+
+@functools.cache
+def _expected_columns() -> dict[str, list[tuple[str, str, int]]]:
+    """(name, type, primary key) of each table's columns, as ``_SCHEMA`` makes them."""
+    with contextlib.closing(sqlite3.connect(":memory:")) as db:
+        db.executescript(_SCHEMA)
+        return {table: _columns(db, table) for table in _TABLES}
+
+
+def _columns(db: sqlite3.Connection, table: str) -> list[tuple[str, str, int]]:
+    return [(row[1], row[2].upper(), row[5]) for row in db.execute(f"PRAGMA table_info({table})")]
+
+
+def _check_schema(db: sqlite3.Connection, path: pathlib.Path) -> None:
+    """No object of another program; our tables (those there) with our columns."""
+    objects = db.execute("SELECT type, name FROM sqlite_master WHERE name NOT LIKE 'sqlite_%'").fetchall()
+    foreign = sorted(name for kind, name in objects if not (kind == "table" and name in _TABLES))
+    if foreign:
+        raise StudyError(f"{path}: holds tables of another program ({_listed(foreign)}), not a study's results")
+    expected = _expected_columns()
+    for _kind, table in objects:
+        have = _columns(db, table)
+        if have == expected[table]:
+            continue
+        names, wanted = [c[0] for c in have], [c[0] for c in expected[table]]
+        missing = [n for n in wanted if n not in names]
+        extra = [n for n in names if n not in wanted]
+        what = "; ".join(part for part in (missing and f"missing: {_listed(missing)}",
+                                           extra and f"unexpected: {_listed(extra)}") if part)
+        raise StudyError(f"{path}: table {table} has other columns than a study's "
+                         f"({what or 'other types or keys'})")
+
+
+def check_results(path: str | os.PathLike) -> None:
+    """Open (or create) the results database ``path`` as a study would, with SQLite's
+    ``quick_check`` of every page too: ``StudyError`` if it cannot be used (module docstring)."""
+    ResultStore(path, verify=True).close()
 
 
 def _now() -> str:
@@ -111,10 +216,36 @@ def _now() -> str:
 class ResultStore:
     """The results database of one output folder; a context manager."""
 
-    def __init__(self, path: str | pathlib.Path) -> None:
+    def __init__(self, path: str | os.PathLike, *, verify: bool = False) -> None:
+        """Open ``path`` (created if absent), its kind and schema checked, and with ``verify``
+        its pages; ``StudyError`` if it cannot be used, the file left as it was."""
         self.path = pathlib.Path(path)
-        self._db = sqlite3.connect(self.path, timeout=30.0)
+        _check_file(self.path)
+        try:
+            self._db = sqlite3.connect(self.path, timeout=30.0)
+        except sqlite3.Error as exc:
+            raise StudyError(f"{self.path}: cannot open the results database ({exc})") from None
+        try:
+            self._open(verify)
+        except sqlite3.OperationalError as exc:
+            self._db.close()
+            raise StudyError(f"{self.path}: cannot use the results database ({exc})") from None
+        except sqlite3.DatabaseError as exc:
+            self._db.close()
+            raise StudyError(f"{self.path}: not a readable SQLite database ({exc})") from None
+        except BaseException:
+            self._db.close()
+            raise
+
+    def _open(self, verify: bool) -> None:
         self._db.row_factory = sqlite3.Row
+        _check_schema(self._db, self.path)
+        if verify:
+            problem = self._db.execute("PRAGMA quick_check(1)").fetchone()[0]
+            if problem != "ok":
+                # SQLite's report: a "*** in database main ***" heading, then a line per problem.
+                first = next((line for line in problem.splitlines() if not line.startswith("***")), problem)
+                raise StudyError(f"{self.path}: not a readable SQLite database (damaged: {first.strip()})")
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.executescript(_SCHEMA)
         self._db.commit()
@@ -175,7 +306,7 @@ def export_control_csv(rows: list[dict[str, Any]], path: str | pathlib.Path) -> 
     """Write the control rows of ``rows`` to ``path``: inputs (less the configuration JSON),
     then ``CONTROL_OUTPUT_COLUMNS``."""
     head = [c for c in CONTROL_INPUT_COLUMNS if c not in ("overrides", "config")]
-    with pathlib.Path(path).open("w", newline="") as handle:
+    with files.replacing(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(head + list(CONTROL_OUTPUT_COLUMNS))
         for r in rows:
@@ -194,7 +325,7 @@ def export_csv(rows: list[dict[str, Any]], path: str | pathlib.Path, keys: Itera
     head = [c for c in INPUT_COLUMNS if c not in ("overrides", "config")]
     outputs = list(OUTPUT_COLUMNS)
     outputs.insert(outputs.index("theta_h_rad"), "theta_h_deg")
-    with path.open("w", newline="") as handle:
+    with files.replacing(path, newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(head + keys + outputs + ["overrides"])
         for r in rows:
@@ -208,5 +339,5 @@ def export_csv(rows: list[dict[str, Any]], path: str | pathlib.Path, keys: Itera
 
 def load_rows(out: str | pathlib.Path, ids: Iterable[str]) -> list[dict[str, Any]]:
     """The rows of ``ids`` in ``out/results.sqlite`` (``ResultStore.rows``)."""
-    with ResultStore(pathlib.Path(out) / "results.sqlite") as store:
+    with ResultStore(pathlib.Path(out) / DATABASE) as store:
         return store.rows(ids)
