@@ -189,6 +189,14 @@ def test_a_folder_or_an_empty_name_is_an_os_error(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["dir"]
 
 
+def test_a_file_that_cannot_be_made_is_an_os_error_naming_it(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(NotADirectoryError) as error:
+        files.write(blocker / "x.csv", "x")
+    assert error.value.filename == str(blocker / "x.csv")
+
+
 def test_a_new_file_has_the_permissions_of_a_plain_open(tmp_path):
     files.write(tmp_path / "a", "x")
     (tmp_path / "b").write_text("x")

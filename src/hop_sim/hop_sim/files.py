@@ -66,7 +66,10 @@ def replacing(path: str | os.PathLike, mode: str = "w", *, newline: str | None =
     if path.name in ("", ".", ".."):
         raise IsADirectoryError(errno.EISDIR, "not a file name", str(path))
     folder = path.parent
-    fd, tmp = _create(folder, path.name)
+    try:
+        fd, tmp = _create(folder, path.name)
+    except OSError as exc:
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     try:
         if mode == "wb":
             handle = os.fdopen(fd, "wb")
