@@ -21,6 +21,8 @@ import argparse
 import importlib
 import os
 import pathlib
+import re
+import reprlib
 import sys
 import time
 from collections.abc import Sequence
@@ -38,13 +40,42 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 SUBSCRIPTION_DEPTH = 1000
 
 
+# The ROS naming rules for an interface type `package/kind/Type`: a package name (REP 144:
+# lower case, digits and single underscores, starting with a letter) and a type name starting
+# with a capital letter; `_` inside a type name joins the generated parts of a service or an
+# action (`PlanHop_Event`, `ExecuteHop_FeedbackMessage`).
+_PACKAGE_NAME = re.compile(r"[a-z](?:_?[a-z0-9])*")
+_TYPE_NAME = re.compile(r"[A-Z][A-Za-z0-9]*(?:_[A-Z][A-Za-z0-9]*)*")
+_INTERFACE_KINDS = ("msg", "srv", "action")
+
+
 def message_class(type_name: str) -> type:
-    """The Python class of `pkg/msg/Type` (or `pkg/srv/...`), imported from the package."""
+    """The Python class of `pkg/msg/Type` (or `pkg/srv/...`, `pkg/action/...`), imported from
+    the package. The name comes from whichever process advertises the topic, so only a name
+    that follows the ROS naming rules, of a package the ament index lists as a ROS interface
+    package (resource type ``rosidl_interfaces``), is imported; RecordingError otherwise."""
+    from ament_index_python.resources import has_resource
+
+    parts = type_name.split("/")
+    if not (len(parts) == 3 and _PACKAGE_NAME.fullmatch(parts[0]) and parts[1] in _INTERFACE_KINDS
+            and _TYPE_NAME.fullmatch(parts[2])):
+        raise RecordingError(f"message type {reprlib.repr(type_name)} is not a ROS interface type name "
+                             "(package/msg/Type, package/srv/Type or package/action/Type)")
+    package, kind, name = parts
     try:
-        package, kind, name = type_name.split("/")
-        return getattr(importlib.import_module(f"{package}.{kind}"), name)
-    except (ValueError, ImportError, AttributeError):
-        raise RecordingError(f"message type {type_name!r} is not installed") from None
+        listed = has_resource("rosidl_interfaces", package)
+    except OSError:              # no AMENT_PREFIX_PATH at all
+        listed = False
+    if not listed:
+        raise RecordingError(f"message type {type_name!r} is not installed: the ament index lists no "
+                             f"ROS interface package {package!r}")
+    try:
+        msg_class = getattr(importlib.import_module(f"{package}.{kind}"), name)
+    except (ImportError, AttributeError):
+        msg_class = None
+    if not isinstance(msg_class, type):
+        raise RecordingError(f"message type {type_name!r} is not installed")
+    return msg_class
 
 
 def default_topic_filter(topic: str) -> bool:
