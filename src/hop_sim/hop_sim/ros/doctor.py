@@ -1,11 +1,25 @@
-"""`hop doctor`: checks that the ROS 2 stack under this project works, one line per check."""
+"""`hop doctor`: checks that the ROS 2 stack under this project works, one line per check.
+
+The loopback check measures rather than infers: a child process starts rclpy as the entry
+points do (`env.default_to_localhost`) with one node, ``hop_doctor``, for a moment on the
+shell's ROS domain, and reports the local address of every socket it holds (`bound_addresses`).
+Run as ``python -m hop_sim.ros.doctor``, this module is that child.
+"""
 
 import importlib
+import ipaddress
+import json
 import os
+import subprocess
+import sys
 from dataclasses import dataclass
 from typing import Callable
 
-from hop_sim.ros.env import DISCOVERY_RANGE_VAR
+import hop_sim
+from hop_sim.ros.env import (DISCOVERY_RANGE_VAR, LOOPBACK_RANGES, PROFILES_VAR, default_to_localhost,
+                             loopback_opt_out, loopback_profile_in_force)
+
+PROBE_TIMEOUT_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -54,15 +68,87 @@ def _interfaces() -> str:
     return f"{count} interfaces (hop_msgs, simulation_interfaces, tf2_msgs) with C type support"
 
 
-def _discovery_range() -> str:
+def _loopback() -> str:
+    """The discovery range, and the sockets a hop process binds: measured in a child that starts
+    rclpy as the entry points do (`env.default_to_localhost`, then one node)."""
     value = os.environ.get(DISCOVERY_RANGE_VAR, "")
-    if value == "LOCALHOST":
-        return f"{DISCOVERY_RANGE_VAR}=LOCALHOST"
-    if not value:
-        return (f"{DISCOVERY_RANGE_VAR} unset in this shell; hop entry points default it to "
-                "LOCALHOST")
-    raise RuntimeError(f"{DISCOVERY_RANGE_VAR}={value}: DDS discovery leaves loopback "
-                       "(set it to LOCALHOST unless you mean to reach other hosts)")
+    in_force = loopback_profile_in_force(os.environ)
+    if value and value not in LOOPBACK_RANGES and not in_force:
+        raise RuntimeError(f"{DISCOVERY_RANGE_VAR}={value}: DDS discovery leaves loopback "
+                           "(set it to LOCALHOST unless you mean to reach other hosts)")
+    opt_out = loopback_opt_out(os.environ)
+    bound = _probe_sockets()
+    outside = [address for address in bound if not _is_loopback(address)]
+    if outside:
+        raise RuntimeError(f"DDS sockets bound beyond loopback{f' ({opt_out})' if opt_out else ''}: "
+                           f"{', '.join(outside)}")
+    discovery = (f"{DISCOVERY_RANGE_VAR}={value}" if value else
+                 f"{DISCOVERY_RANGE_VAR} unset in this shell; hop entry points default it to LOCALHOST")
+    profile = os.environ[PROFILES_VAR] if in_force else "hop entry points write it"
+    return (f"{discovery}; the {len(bound)} DDS sockets of a node all on loopback"
+            + ("" if opt_out else f" (Fast DDS profile: {profile})"))
+
+
+def _is_loopback(address: str) -> bool:
+    return ipaddress.ip_address(address.rsplit(":", 1)[0].strip("[]")).is_loopback
+
+
+def _probe_sockets() -> list[str]:
+    hop_sim_root = os.path.dirname(os.path.dirname(hop_sim.__file__))
+    path = os.pathsep.join(filter(None, [hop_sim_root, os.environ.get("PYTHONPATH")]))
+    try:
+        probe = subprocess.run([sys.executable, "-m", __name__], env=dict(os.environ, PYTHONPATH=path),
+                               capture_output=True, text=True, timeout=PROBE_TIMEOUT_S,
+                               stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"a node did not start within {PROBE_TIMEOUT_S:g} s") from None
+    if probe.returncode != 0:
+        lines = (probe.stderr.strip() or f"exit code {probe.returncode}").splitlines()
+        raise RuntimeError(f"a node did not start: {lines[-1]}")
+    return json.loads(probe.stdout)
+
+
+def bound_addresses(pid: int | str = "self") -> list[str]:
+    """The local ``address:port`` of each UDP and TCP socket process ``pid`` holds (Linux
+    ``/proc``: the ``socket:[inode]`` links in ``fd/`` matched against ``net/{udp,tcp}{,6}``)."""
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue                        # closed meanwhile
+        if target.startswith("socket:["):
+            inodes.add(target[len("socket:["):-1])
+    found = []
+    for table in ("udp", "udp6", "tcp", "tcp6"):
+        with open(f"/proc/{pid}/net/{table}") as rows:
+            for row in list(rows)[1:]:
+                fields = row.split()
+                if fields[9] in inodes:
+                    found.append(_address(fields[1]))
+    return found
+
+
+def _address(hex_address: str) -> str:
+    # /proc/net shows the address as 32-bit words in host (little-endian) order, the port big-endian.
+    host, port = hex_address.split(":")
+    raw = b"".join(bytes.fromhex(host[i:i + 8])[::-1] for i in range(0, len(host), 8))
+    address = ipaddress.ip_address(raw)
+    return f"{address}:{int(port, 16)}" if address.version == 4 else f"[{address}]:{int(port, 16)}"
+
+
+def _probe() -> None:
+    """Start rclpy as an entry point does, create a node, print its sockets' addresses (JSON)."""
+    default_to_localhost()
+    import rclpy
+
+    rclpy.init()
+    node = rclpy.create_node("hop_doctor")
+    try:
+        print(json.dumps(bound_addresses()))
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
 
 
 def _domain_id() -> str:
@@ -76,7 +162,7 @@ CHECKS: list[tuple[str, Callable[[], str]]] = [
     ("rclpy", _rclpy),
     ("rmw", _rmw),
     ("interfaces", _interfaces),
-    ("discovery range", _discovery_range),
+    ("loopback", _loopback),
     ("domain id", _domain_id),
 ]
 
@@ -90,3 +176,7 @@ def run_checks() -> list[Check]:
             message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             results.append(Check(name, False, f"{type(exc).__name__}: {message}"))
     return results
+
+
+if __name__ == "__main__":
+    _probe()
