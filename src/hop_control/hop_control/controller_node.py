@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 import sys
 import threading
+import time
 
 from hop_msgs.action import ExecuteHop
 from hop_msgs.msg import BrakeCommand
@@ -65,6 +66,8 @@ class ControllerNode(Node):
         self.gravity = scenario.gravity_from_config(
             config.merge({**gravity, "gravity.g_m_s2": self.settings.g_m_s2}))
         reject_unknown_parameters(self)
+        # Set by run_node at SIGINT / SIGTERM: a request waiting on the simulator answers then.
+        self.stopping = threading.Event()
         group = ReentrantCallbackGroup()
         self.calibration: Calibration | None = None
         self._serve_lock = threading.Lock()
@@ -82,7 +85,7 @@ class ControllerNode(Node):
         done = threading.Event()
         future = self.entity_client.call_async(GetEntityState.Request(entity="rover"))
         future.add_done_callback(lambda _f: done.set())
-        if not done.wait(timeout=10.0):
+        if not self._wait(done, 10.0):
             raise PlanError(f"no answer from {GET_ENTITY_STATE} within 10 s")
         reply = future.result()
         if reply.result.result != Result.RESULT_OK:
@@ -90,6 +93,17 @@ class ControllerNode(Node):
         pose = reply.state.pose
         q = pose.orientation
         return pose.position.x, pose.position.y, (q.x, q.y, q.z, q.w)
+
+    def _wait(self, done: threading.Event, timeout_s: float) -> bool:
+        """Wait for ``done`` up to ``timeout_s``; raises PlanError when the controller is
+        stopping meanwhile."""
+        deadline = time.monotonic() + timeout_s
+        while not done.wait(timeout=min(0.1, max(deadline - time.monotonic(), 0.0))):
+            if self.stopping.is_set():
+                raise PlanError("the controller is shutting down")
+            if time.monotonic() >= deadline:
+                return False
+        return True
 
     def _hop(self, pair: str, sign: float, beta: float) -> ExecuteHop.Result:
         """Command one hop and wait (in this service thread) for its result."""
@@ -113,7 +127,7 @@ class ControllerNode(Node):
             handle.get_result_async().add_done_callback(on_result)
 
         self.hop_client.send_goal_async(goal).add_done_callback(on_goal)
-        if not done.wait(timeout=self.settings.hop_timeout_s):
+        if not self._wait(done, self.settings.hop_timeout_s):
             raise PlanError(f"the hop did not finish within hop_timeout_s = {self.settings.hop_timeout_s:g} s")
         if holder.get("rejected"):
             raise PlanError("the simulator rejected the hop (another hop is running)")
@@ -129,6 +143,8 @@ class ControllerNode(Node):
             return response
         try:
             method = request.method or self.settings.method
+            self.get_logger().info(f"{PLAN_HOP}: {request.target_distance!r} m by {method}"
+                                   f"{', executing' if request.execute else ''}")
             strategy.check_request(method, request.target_distance)
             x, y, quaternion = self._pose()
             pair, sign, heading = choose_direction(request.heading, yaw_of(quaternion))

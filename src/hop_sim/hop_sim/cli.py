@@ -93,6 +93,8 @@ def _print_summary(summary: dict) -> None:
 def _cmd_takeoff(args: argparse.Namespace) -> int:
     from hop_sim import config, scenario
 
+    if args.plot is not None and args.plot.name in ("", ".."):
+        raise UsageError(f"--plot {str(args.plot)!r}: not a file name; give the figure's path, e.g. takeoff.png")
     own: dict = {}
     try:
         cfg = config.load(args.config, args.set, node_parameters=own)
@@ -120,7 +122,10 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
     if args.plot:
         from hop_sim.report.takeoff_plot import plot_takeoff
 
-        plot_takeoff(built, result, args.plot, run.flights)
+        try:
+            plot_takeoff(built, result, args.plot, run.flights)
+        except OSError as exc:
+            raise UsageError(f"--plot {args.plot}: cannot write ({exc.strerror})") from None
         summary["plot"] = str(args.plot)
     if args.json:
         print(json.dumps(summary))
@@ -310,16 +315,30 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    from hop_sim import config
     from hop_sim.ros import demo
 
     if not (math.isfinite(args.target) and args.target > 0):
         raise UsageError(f"--target {args.target!r}: must be a finite distance > 0 (m)")
+    if str(args.out) == ".":
+        raise UsageError(f"--out {str(args.out)!r}: give the demo its own folder (default out/demo)")
     if args.out.exists() and not args.out.is_dir():
         raise UsageError(f"--out {args.out}: exists and is not a folder")
+    # The configuration keys among --set are checked here, at once; the simulator checks the
+    # rest (its own parameters) as it starts.
+    settings = [kv for kv in args.set if kv.partition("=")[0].strip() in config.DEFAULTS]
+    try:
+        config.load(share.config_file("simulator.yaml"), settings, node_parameters={})
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
     sim_args = ["--ros-args", "--params-file", str(share.config_file("simulator.yaml"))]
     sim_args += [a for kv in args.set for a in ("-p", kv.replace("=", ":=", 1))]
     ctl_args = ["--ros-args", "--params-file", str(share.config_file("controller.yaml"))]
-    return demo.run(args.out, args.target, args.heading, args.json, sim_args, ctl_args, replay_s=3.0)
+    try:
+        return demo.run(args.out, args.target, args.heading, args.json, sim_args, ctl_args, replay_s=3.0)
+    except demo.DemoError as exc:
+        print(f"hop: demo: {exc}", file=sys.stderr)
+        return exc.exit_code
 
 
 # Two or three examples for each command's --help.

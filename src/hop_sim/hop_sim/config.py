@@ -260,6 +260,14 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key.strip(), value
 
 
+def _finite_number(value: int | float) -> bool:
+    """Finite, and for an integer within the float range (a 400-digit integer is not)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _check_type(key: str, value: Any) -> Any:
     default = DEFAULTS[key]
     if isinstance(default, bool):
@@ -276,7 +284,7 @@ def _check_type(key: str, value: Any) -> Any:
                 raise ConfigError(key, value, "must be a number") from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(key, value, "must be a number")
-        if not math.isfinite(value):
+        if not _finite_number(value):
             raise ConfigError(key, value, "must be finite")
         if isinstance(default, int) and not isinstance(default, bool):
             if float(value) != int(value):
@@ -291,7 +299,7 @@ def _check_type(key: str, value: Any) -> Any:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(key, value, "must be a list of numbers")
         for item in value:
-            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(item):
+            if isinstance(item, bool) or not isinstance(item, (int, float)) or not _finite_number(item):
                 raise ConfigError(key, value, "must be a list of finite numbers")
         return [float(item) for item in value]
     raise ConfigError(key, NO_VALUE, "unsupported type")

@@ -20,11 +20,21 @@ import threading
 import time
 
 from hop_sim.bag.reader import format_summary, summarize
+from hop_sim.errors import HopError
 from hop_sim.ros import names
 from hop_sim.ros.env import default_to_localhost
 from hop_sim.ros.replayer import replay
 
 READY = {"simulator": "simulator ready", "controller": "controller ready"}
+
+
+class DemoError(HopError):
+    """The demo could not run: a node refused its parameters (``exit_code`` 2, bad input) or
+    failed (1). The message is one line."""
+
+    def __init__(self, message: str, exit_code: int = 1) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
 RECORDED_BEFORE_START = (names.ROVER_STATE, names.HOP_TAKEOFF, names.HOP_TOUCHDOWN, names.CLOCK)
 
 
@@ -61,9 +71,13 @@ class _Process:
         with self._changed:
             while not all(any(w in line for line in self.lines) for w in words):
                 left = deadline - time.monotonic()
-                if left <= 0 or self.proc.poll() is not None:
-                    raise RuntimeError(f"{self.name} not ready within {timeout_s:g} s "
-                                       f"(exit code {self.proc.poll()}; log {self.log_path})")
+                code = self.proc.poll()
+                if code is not None:
+                    said = next((line.strip() for line in reversed(self.lines) if line.strip()), "")
+                    raise DemoError(f"{self.name} exited with code {code}: {said or 'no message'} "
+                                    f"(log {self.log_path})", 2 if code == 2 else 1)
+                if left <= 0:
+                    raise DemoError(f"{self.name} not ready within {timeout_s:g} s (log {self.log_path})")
                 self._changed.wait(timeout=min(left, 0.2))
 
     def stop(self, timeout_s: float = 10.0) -> int | None:
@@ -94,14 +108,14 @@ def _plan_hop(target_m: float, heading_rad: float, timeout_s: float) -> dict:
         node = Node("hop_demo", context=context)
         client = node.create_client(PlanHop, names.PLAN_HOP)
         if not client.wait_for_service(timeout_sec=20.0):
-            raise RuntimeError(f"{names.PLAN_HOP} not available within 20 s")
+            raise DemoError(f"{names.PLAN_HOP} not available within 20 s")
         future = client.call_async(PlanHop.Request(target_distance=target_m, heading=heading_rad, execute=True))
         executor = rclpy.executors.SingleThreadedExecutor(context=context)
         executor.add_node(node)
         executor.spin_until_future_complete(future, timeout_sec=timeout_s)
         response = future.result()
         if response is None:
-            raise RuntimeError(f"no {names.PLAN_HOP} response within {timeout_s:g} s")
+            raise DemoError(f"no {names.PLAN_HOP} response within {timeout_s:g} s")
         return {"success": response.success, "reason": response.reason, "k_m_s": response.k,
                 "beta_rad_s2": response.beta, "predicted_v_h_m_s": response.predicted_v_h,
                 "predicted_theta_h_deg": math.degrees(response.predicted_theta_h),

@@ -9,6 +9,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import time
 from collections.abc import Callable, Sequence
 
 from hop_sim.ros.env import default_to_localhost
@@ -24,12 +25,26 @@ def reject_unknown_parameters(node) -> None:
                          f"'{node.get_name()}': {', '.join(unknown)}")
 
 
+# How long a stopping node keeps spinning for the answers of its last callbacks (s).
+DRAIN_S = 1.0
+
+
 def run_node(make_node: Callable[[], object], name: str, args: list[str] | None = None) -> int:
+    """Build the node and spin it (four threads) until SIGINT / SIGTERM, then end it in order:
+    the node's ``stopping`` event (when it has one) is set, so callbacks that wait (a service
+    waiting for a hop) answer at once while the context is still valid, and the node spins
+    ``DRAIN_S`` longer for those answers to go out; the executor finishes its callbacks; the
+    node is destroyed; rclpy shut down. Returns 0, or 2 when the node's
+    constructor refused its parameters."""
     default_to_localhost()
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init(args=args)
+    stop = threading.Event()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     try:
         node = make_node()
     except ValueError as exc:
@@ -39,10 +54,22 @@ def run_node(make_node: Callable[[], object], name: str, args: list[str] | None 
     executor = MultiThreadedExecutor(num_threads=4)
     executor.add_node(node)
     try:
-        executor.spin()
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        stopping = getattr(node, "stopping", None)
+        if stopping is not None:
+            stopping.set()
+            # Spin a moment longer: the answers of the callbacks that now give up go out, and
+            # DDS delivers them before the node is gone.
+            drain_until = time.monotonic() + DRAIN_S
+            while time.monotonic() < drain_until:
+                executor.spin_once(timeout_sec=0.05)
+        executor.shutdown(timeout_sec=10.0)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -104,6 +104,7 @@ class SimulatorNode(Node):
         self._snapshot = (self.t, self.y.copy(), self._phase)
         self._commands: queue.Queue = queue.Queue()
         self._wake = threading.Event()
+        self.stopping = threading.Event()      # set by run_node at SIGINT / SIGTERM
         self._interruptible = True
         self._hop_reserved = threading.Lock()
         self._running = True
@@ -467,14 +468,15 @@ class SimulatorNode(Node):
                 response.message = str(exc)
                 return response
             while not motion.finished.wait(timeout=0.5):
-                if not rclpy.ok():
+                if not rclpy.ok() or self.stopping.is_set():
+                    response.message = "the simulator is shutting down"
                     break
             for name in ("takeoff", "touchdown", "settled"):
                 message = self._event_message(motion, name)
                 if message is not None:
                     setattr(response, name, message)
             response.success = motion.outcome == "succeeded"
-            response.message = motion.message or ""
+            response.message = motion.message or response.message
             if motion.outcome == "succeeded":
                 goal_handle.succeed()
             elif motion.outcome == "canceled":

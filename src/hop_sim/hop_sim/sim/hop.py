@@ -173,6 +173,17 @@ class _Segment:
     flight: FreeFlight | None = None   # a closed-form flight: its state at any time in the segment
 
 
+def _exact_at_start(event, t0: float, y0: NDArray[np.float64]):
+    """``event`` with its value at ``t0`` taken from the exact start state ``y0``. solve_ivp
+    compares an event's values at a step's ends, then brackets the crossing on its dense
+    output; at a segment that starts on the contact boundary (gap exactly 0) the dense output's
+    value at ``t0`` can differ in sign by rounding, and the bracket fails."""
+    def at(t, y):
+        return event(t0, y0) if t == t0 else event(t, y)
+    at.terminal, at.direction = getattr(event, "terminal", False), getattr(event, "direction", 0.0)
+    return at
+
+
 def _waiting_for_takeoff(run: _Progress, follow: str) -> bool:
     """Whether the run still waits for a take-off with the brake done and no candidate: at
     rest in contact, it has none to wait for (``validity``)."""
@@ -404,8 +415,8 @@ class HopSimulation:
         settings = self.integrator
         t = run.t
         sol = solve_ivp(self._fun(piece, evaluations, t), (t, segment_end), run.y, method=settings.method,
-                        rtol=settings.rtol, atol=_ATOL * settings.atol_scale, events=events,
-                        max_step=settings.max_step_s)
+                        rtol=settings.rtol, atol=_ATOL * settings.atol_scale,
+                        events=[_exact_at_start(event, t, run.y) for event in events], max_step=settings.max_step_s)
         if sol.status == -1 or not np.all(np.isfinite(sol.y)):
             run.result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"
             return None

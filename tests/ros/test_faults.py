@@ -1,0 +1,73 @@
+"""Faults the stack survives, with the real nodes over DDS on loopback: the controller ended
+mid-request, the simulator killed mid-hop while /plan_hop waits for it. Each test is bounded
+in processes and time and ends everything it started."""
+
+import json
+import signal
+import subprocess
+import time
+
+import pytest
+from conftest import wait_for_line
+from test_nodes import CLIENT, CONTROLLER, SIMULATOR
+
+pytestmark = pytest.mark.ros
+
+
+def _plan(processes, env, *args: str) -> subprocess.Popen:
+    return processes.start(["python", str(CLIENT), *args], env)
+
+
+def _reply(proc: subprocess.Popen, timeout_s: float = 120.0) -> dict:
+    out, err = proc.communicate(timeout=timeout_s)
+    assert proc.returncode == 0, err
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def test_the_controller_ended_mid_request_answers_exits_0_and_the_simulator_serves_on(ros_env, processes):
+    sim = processes.start([SIMULATOR], ros_env)
+    wait_for_line(sim, "simulator ready")
+    for _ in range(3):
+        ctl = processes.start([CONTROLLER], ros_env)
+        wait_for_line(ctl, "controller ready")
+        client = _plan(processes, ros_env, "plan", "2", "execute")
+        wait_for_line(ctl, "/plan_hop: 2.0 m by paper, executing")
+        time.sleep(1.0)                      # the trial hop is being simulated
+        started = time.monotonic()
+        ctl.send_signal(signal.SIGINT)
+        _out, err = ctl.communicate(timeout=15.0)
+        assert ctl.returncode == 0 and "Traceback" not in err, err
+        assert time.monotonic() - started < 10.0
+        reply = _reply(client)
+        assert not reply["success"] and reply["reason"] == "the controller is shutting down", reply
+    # The simulator is consistent: a new controller plans and executes a hop with it.
+    ctl = processes.start([CONTROLLER], ros_env)
+    wait_for_line(ctl, "controller ready")
+    reply = _reply(_plan(processes, ros_env, "plan", "0.5", "execute"), 240.0)
+    assert reply["success"], reply
+    sim.send_signal(signal.SIGINT)
+    _out, err = sim.communicate(timeout=20.0)
+    assert sim.returncode == 0 and "Traceback" not in err, err
+
+
+def test_a_simulator_killed_mid_hop_gives_a_failed_answer_and_a_new_one_is_served(ros_env, processes):
+    sim = processes.start([SIMULATOR], ros_env)
+    wait_for_line(sim, "simulator ready")
+    ctl = processes.start([CONTROLLER, "--ros-args", "-p", "hop_timeout_s:=8.0"], ros_env)
+    wait_for_line(ctl, "controller ready")
+    client = _plan(processes, ros_env, "plan", "2", "execute")
+    wait_for_line(ctl, "/plan_hop: 2.0 m by paper, executing")
+    time.sleep(1.0)
+    sim.kill()
+    sim.wait(timeout=10.0)
+    started = time.monotonic()
+    reply = _reply(client)
+    assert not reply["success"] and "hop_timeout_s = 8 s" in reply["reason"], reply
+    assert time.monotonic() - started < 15.0
+    sim = processes.start([SIMULATOR], ros_env)
+    wait_for_line(sim, "simulator ready")
+    reply = _reply(_plan(processes, ros_env, "plan", "0.5", "execute"), 240.0)
+    assert reply["success"], reply
+    ctl.send_signal(signal.SIGINT)
+    _out, err = ctl.communicate(timeout=15.0)
+    assert ctl.returncode == 0 and "Traceback" not in err, err
