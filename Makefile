@@ -24,3 +24,10 @@ study: setup
 
 clean:
 	rm -rf $(ROOT)/ros2_ws/build $(ROOT)/ros2_ws/install $(ROOT)/ros2_ws/log $(ROOT)/ros2_ws/config
+
+# Property-based fuzzing of the CLI's contract (tests/fuzz): ten times the CI budget of random
+# examples; prints each test's counts by outcome (exit 0 valid / exit 2 bad input / exit 1 run failed).
+.PHONY: fuzz
+fuzz: setup
+	@$(ENV) && cd $(ROOT) && HOP_FUZZ_EXAMPLES=$${HOP_FUZZ_EXAMPLES:-10} HOP_FUZZ_RANDOM=1 \
+		python -m pytest -s -q -p no:cacheprovider tests/fuzz $(PYTEST_ARGS)
