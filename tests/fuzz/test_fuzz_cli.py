@@ -221,3 +221,59 @@ def test_a_set_key_with_a_newline_is_one_line():
 def test_a_stiff_run_prints_no_integrator_warning():
     ended = run_hop(["takeoff", "--json", f"--set={RHS_CAP}", "--set=contact.friction_mu=99999999999999999999999999"])
     assert not ended.warnings, ended.warnings
+
+
+_scalars = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(min_value=-(2**70), max_value=2**70),
+                     st.booleans(), st.none(), st.text(max_size=10), st.sampled_from(JUNK_TEXT[:40]))
+_trees = st.recursive(_scalars, lambda inner: st.one_of(st.lists(inner, max_size=4),
+                                                       st.dictionaries(st.text(max_size=8), inner, max_size=4)),
+                      max_leaves=12)
+
+
+@st.composite
+def config_files(draw) -> bytes:
+    """A parameter file's bytes: nested mappings of known keys to values of any kind, random
+    mappings, deep nesting, binary junk, or UTF-16 text."""
+    kind = draw(st.sampled_from(["keys", "keys", "keys", "tree", "deep", "binary", "utf16"]))
+    if kind == "binary":
+        return draw(st.binary(max_size=200))
+    if kind == "deep":
+        depth = draw(st.integers(min_value=1, max_value=3000))
+        return ("a:\n" + "".join(" " * (i + 1) + "- " for i in range(min(depth, 40))) + "[" * depth + "]" * depth).encode()
+    if kind == "tree":
+        text = yaml.safe_dump(draw(_trees))
+    else:
+        flat = draw(st.dictionaries(st.sampled_from(KEYS + UNKNOWN_KEYS[:4]),
+                                    st.one_of(_scalars, _trees, st.sampled_from([config.DEFAULTS[k] for k in KEYS])),
+                                    max_size=4))
+        tree: dict = {}
+        for key, value in flat.items():
+            *sections, leaf = key.split(".")
+            node = tree
+            for section in sections:
+                node = node.setdefault(section, {}) if isinstance(node.get(section, {}), dict) else {}
+            node[leaf] = value
+        text = yaml.safe_dump(tree, allow_unicode=True)
+    return text.encode("utf-16") if kind == "utf16" else text.encode()
+
+
+FILE_COUNTS: Counter = Counter()
+
+
+def test_takeoff_with_a_random_config_file_is_a_valid_run_or_one_line(tmp_path):
+    """``hop takeoff --json --config FILE`` with ``config_files`` content, always with the
+    ``RHS_CAP`` override. Integers of more than 4300 digits cannot arise (the values are drawn
+    below 2**70): they are the known failure tested above."""
+    FILE_COUNTS.clear()
+    path = tmp_path / "params.yaml"
+
+    @fuzz_settings(150, deadline_ms=10000)
+    @given(config_files())
+    def fuzz(content: bytes) -> None:
+        path.write_bytes(content)
+        argv = ["takeoff", "--json", "--config", str(path), f"--set={RHS_CAP}"]
+        check_takeoff(argv, FILE_COUNTS, config_file=path, sets=[RHS_CAP], notes=(f"hop: {path}: not used",))
+
+    fuzz()
+    report("takeoff --config FILE", FILE_COUNTS)
+    assert FILE_COUNTS[VALID] > 0 and FILE_COUNTS[BAD_INPUT] > 0
