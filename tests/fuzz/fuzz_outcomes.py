@@ -66,12 +66,14 @@ def run_hop(argv: list[str]) -> Ended:
                  tuple(f"{w.category.__name__}: {w.message}" for w in caught))
 
 
-def classify(ended: Ended, allowed_notes: tuple[str, ...] = ()) -> str:
+def classify(ended: Ended, allowed_notes: tuple[str, ...] = (), partial_output: bool = False) -> str:
     """The outcome class of a command that ended within the contract (exit 0 results are
     checked by the caller); fails the test, naming the command, otherwise. Python warnings
     are not part of the check (``Ended.warnings`` keeps them; the integrator's are a known
     failure tested on their own). ``allowed_notes``:
-    stderr line prefixes a command may print besides its one line (e.g. a file's unused keys)."""
+    stderr line prefixes a command may print besides its one line (e.g. a file's unused keys);
+    ``partial_output``: an exit 2 may follow what was printed before the input failed (the
+    summary of a truncated recording's readable part)."""
     text = ended.stdout + ended.stderr
     assert "Traceback" not in text, ended.describe()
     # Lines as a terminal shows them: a carriage return or form feed inside a message does not start one.
@@ -81,7 +83,7 @@ def classify(ended: Ended, allowed_notes: tuple[str, ...] = ()) -> str:
         return VALID
     if ended.code == 2:
         assert len(lines) == 1 and lines[0].startswith("hop: ") and len(lines[0]) > len("hop: "), ended.describe()
-        assert ended.stdout == "", ended.describe()
+        assert partial_output or ended.stdout == "", ended.describe()
         return BAD_INPUT
     assert ended.code == 1, ended.describe()
     assert len(lines) <= 1, ended.describe()
