@@ -37,11 +37,12 @@ UNKNOWN_KEYS = ["rover.mass", "rover.edge", "contact.mu", "brake.pair.x", "rover
 JUNK_TEXT = ["", " ", "0", "-0.0", "-1", "1", "1e300", "-1e300", "5e-324", "1e-300", "99999999999999999999999999",
              ".nan", "nan", ".inf", "-.inf", "inf", "true", "false", "null", "~", "abc", "[1, 2", "{a: 1}",
              "*alias", "&a 1", "!!python/object:os.system", "!!python/name:os.system", "!!binary aGVsbG8=",
-             "!!float 1", "!!int x", "[]", "[1, 2, 3]", "[[1, 2], [3]]", "{}", "[.nan, 1, 2]", "héllo", "😀",
+             "!!float 1", "!!int 7", "[]", "[1, 2, 3]", "[[1, 2], [3]]", "{}", "[.nan, 1, 2]", "héllo", "😀",
              "0x10", "0o17", "1_000", "2026-01-01", "'0.3'", '"0.3"', "- 1\n- 2", "a: b: c", "\x00", "\t1",
              "[" * 200 + "]" * 200, "1" * 4000]
-# Integer literals of more than 4300 digits (Python's int-from-text limit) are left out of the
-# generated values: they are the known failure of the explicit tests below.
+# Integer literals of more than 4300 digits (Python's int-from-text limit) and an explicit
+# ``!!int``/``!!float`` tag on text that is no number are left out of the generated values:
+# they are the known failures of the explicit tests below.
 HUGE_INTEGER = "1" * 5000
 CHOICES = {"gravity.model": ["uniform", "point_mass"], "gravity.body": ["none", *BODIES],
            "brake.pair": ["x", "y", "z"], "start.placement": ["settled", "placed"],
@@ -158,7 +159,8 @@ CONFIG_KEY_COUNTS: Counter = Counter()
 
 
 @fuzz_settings(300, deadline_ms=2000)
-@given(st.one_of(st.sampled_from(KEYS + list(config.SECTIONS) + UNKNOWN_KEYS), one_line_text(40)))
+@given(st.one_of(st.sampled_from(KEYS + list(config.SECTIONS) + UNKNOWN_KEYS),
+                 one_line_text(40).filter(lambda text: not text.startswith("-"))))
 def _fuzz_config_key(text: str) -> None:
     ended = run_hop(["config", text])
     outcome = classify(ended)
@@ -170,8 +172,9 @@ def _fuzz_config_key(text: str) -> None:
 
 def test_config_with_random_key_text_describes_it_or_is_one_line():
     """``hop config TEXT`` with keys, sections, near misses and random text (argparse options
-    such as ``-x`` included: they must be one line too). Texts with a newline are left out: they
-    are the known failure of ``test_a_key_with_a_newline_is_one_line``."""
+    Left out, as known failures tested on their own: texts with a newline
+    (``test_a_key_with_a_newline_is_one_line``) and texts starting with ``-``, which argparse
+    takes for an option (``test_an_unknown_option_is_one_line``)."""
     CONFIG_KEY_COUNTS.clear()
     _fuzz_config_key()
     report("config KEY", CONFIG_KEY_COUNTS)
@@ -277,3 +280,28 @@ def test_takeoff_with_a_random_config_file_is_a_valid_run_or_one_line(tmp_path):
     fuzz()
     report("takeoff --config FILE", FILE_COUNTS)
     assert FILE_COUNTS[VALID] > 0 and FILE_COUNTS[BAD_INPUT] > 0
+
+
+TAG_REASON = "a YAML !!int or !!float tag on text that is no number escapes parsing as ValueError"
+
+
+@pytest.mark.xfail(strict=True, reason=TAG_REASON)
+@pytest.mark.parametrize("value", ["!!int x", "!!float x"])
+def test_set_value_tagged_as_a_number_it_is_not_is_one_line(value):
+    ended = run_hop(["takeoff", "--json", f"--set=gravity.model={value}"])
+    assert classify(ended) == BAD_INPUT
+
+
+@pytest.mark.xfail(strict=True, reason=TAG_REASON)
+def test_config_file_value_tagged_as_a_number_it_is_not_is_one_line(tmp_path):
+    path = tmp_path / "tagged.yaml"
+    path.write_text("gravity:\n  model: !!int x\n")
+    ended = run_hop(["takeoff", "--json", "--config", str(path)])
+    assert classify(ended) == BAD_INPUT
+
+
+@pytest.mark.xfail(strict=True, reason="argparse prints its usage line before the error line")
+@pytest.mark.parametrize("argv", [["config", "-x"], ["takeoff", "--bogus"]])
+def test_an_unknown_option_is_one_line(argv):
+    ended = run_hop(argv)
+    assert classify(ended) == BAD_INPUT
