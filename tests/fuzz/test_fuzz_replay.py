@@ -10,6 +10,7 @@ when the recording is truncated); never a traceback.
 from __future__ import annotations
 
 import json
+import re
 from collections import Counter
 
 import pytest
@@ -94,3 +95,19 @@ def test_replay_summary_of_a_damaged_recording_summarises_or_is_one_line(whole, 
     fuzz()
     report("replay --summary", COUNTS)
     assert COUNTS[VALID] > 0 and COUNTS[BAD_INPUT] > 0
+
+
+@pytest.mark.xfail(strict=True, reason="--skip-damaged counts each message of a channel whose record is lost "
+                                       "as one more damaged chunk, naming the same chunk over and over")
+def test_skip_damaged_names_each_skipped_chunk_once(whole, tmp_path):
+    """One byte of the first chunk (which holds the channel records) overwritten: the later
+    chunks' messages have no channel; the note must count and name each chunk once."""
+    data = bytearray(whole)
+    data[416] = 11
+    path = tmp_path / "lost_channel.mcap"
+    path.write_bytes(bytes(data))
+    ended = run_hop(["replay", str(path), "--summary", "--skip-damaged"])
+    if "comes before that channel's record" not in ended.stdout:
+        pytest.skip("the overwritten byte no longer falls on the channel records of this recording")
+    offsets = re.search(r"\(at bytes ([0-9, ]+)\)", ended.stderr).group(1).split(", ")
+    assert len(offsets) == len(set(offsets)), ended.stderr
