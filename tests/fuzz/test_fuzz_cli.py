@@ -39,10 +39,9 @@ JUNK_TEXT = ["", " ", "0", "-0.0", "-1", "1", "1e300", "-1e300", "5e-324", "1e-3
              "*alias", "&a 1", "!!python/object:os.system", "!!python/name:os.system", "!!binary aGVsbG8=",
              "!!float 1", "!!int 7", "[]", "[1, 2, 3]", "[[1, 2], [3]]", "{}", "[.nan, 1, 2]", "héllo", "😀",
              "0x10", "0o17", "1_000", "2026-01-01", "'0.3'", '"0.3"', "- 1\n- 2", "a: b: c", "\x00", "\t1",
-             "[" * 200 + "]" * 200, "1" * 4000]
-# Integer literals of more than 4300 digits (Python's int-from-text limit) and an explicit
-# ``!!int``/``!!float`` tag on text that is no number are left out of the generated values:
-# they are the known failures of the explicit tests below.
+             "[" * 200 + "]" * 200, "1" * 4000,
+             # Past Python's 4300-digit int-from-text limit, and tags PyYAML cannot construct.
+             "1" * 5000, "!!int x", "!!float x"]
 HUGE_INTEGER = "1" * 5000
 CHOICES = {"gravity.model": ["uniform", "point_mass"], "gravity.body": ["none", *BODIES],
            "brake.pair": ["x", "y", "z"], "start.placement": ["settled", "placed"],
@@ -86,14 +85,14 @@ def _values_for(key: str) -> st.SearchStrategy[str]:
 
 
 def one_line_text(max_size: int) -> st.SearchStrategy[str]:
-    """Random text without a newline (a key echoed with one is a known failure, tested below)."""
-    return st.text(st.characters(blacklist_characters="\n"), max_size=max_size)
+    """Random text, line breaks included (an error must still be one line)."""
+    return st.text(max_size=max_size)
 
 
 @st.composite
 def overrides(draw) -> list[str]:
     """One to four ``--set`` texts, mostly known keys, now and then an unknown one or random
-    text (without a newline in the key: a known failure, tested below)."""
+    text."""
     count = draw(st.integers(min_value=1, max_value=4))
     texts = []
     for _ in range(count):
@@ -160,7 +159,7 @@ CONFIG_KEY_COUNTS: Counter = Counter()
 
 @fuzz_settings(300, deadline_ms=2000)
 @given(st.one_of(st.sampled_from(KEYS + list(config.SECTIONS) + UNKNOWN_KEYS),
-                 one_line_text(40).filter(lambda text: not text.startswith("-"))))
+                 one_line_text(40)))
 def _fuzz_config_key(text: str) -> None:
     ended = run_hop(["config", text])
     outcome = classify(ended)
@@ -171,10 +170,8 @@ def _fuzz_config_key(text: str) -> None:
 
 
 def test_config_with_random_key_text_describes_it_or_is_one_line():
-    """``hop config TEXT`` with keys, sections, near misses and random text (argparse options
-    Left out, as known failures tested on their own: texts with a newline
-    (``test_a_key_with_a_newline_is_one_line``) and texts starting with ``-``, which argparse
-    takes for an option (``test_an_unknown_option_is_one_line``)."""
+    """``hop config TEXT`` with keys, sections, near misses and random text, line breaks
+    included (text that starts with ``-`` argparse takes for an option)."""
     CONFIG_KEY_COUNTS.clear()
     _fuzz_config_key()
     report("config KEY", CONFIG_KEY_COUNTS)
@@ -191,13 +188,11 @@ def test_every_key_at_its_default_is_a_valid_takeoff(key):
     assert counts == Counter({VALID: 1})
 
 
-@pytest.mark.xfail(strict=True, reason="an integer literal over 4300 digits escapes YAML parsing as ValueError")
 def test_set_value_of_an_integer_over_4300_digits_is_one_line():
     ended = run_hop(["takeoff", "--json", f"--set=terrain.preset={HUGE_INTEGER}"])
     assert classify(ended) == BAD_INPUT
 
 
-@pytest.mark.xfail(strict=True, reason="an integer literal over 4300 digits escapes YAML parsing as ValueError")
 def test_config_file_value_of_an_integer_over_4300_digits_is_one_line(tmp_path):
     path = tmp_path / "big.yaml"
     path.write_text(f"rover:\n  mass_kg: {HUGE_INTEGER}\n")
@@ -205,22 +200,18 @@ def test_config_file_value_of_an_integer_over_4300_digits_is_one_line(tmp_path):
     assert classify(ended) == BAD_INPUT
 
 
-NEWLINE_REASON = "a key with a newline is echoed as it is, so the one-line error becomes two lines"
 
 
-@pytest.mark.xfail(strict=True, reason=NEWLINE_REASON)
 def test_a_key_with_a_newline_is_one_line():
     ended = run_hop(["config", "a\nb"])
     assert classify(ended) == BAD_INPUT
 
 
-@pytest.mark.xfail(strict=True, reason=NEWLINE_REASON)
 def test_a_set_key_with_a_newline_is_one_line():
     ended = run_hop(["takeoff", "--json", "--set=rover.ma\nss_kg=1"])
     assert classify(ended) == BAD_INPUT
 
 
-@pytest.mark.xfail(strict=True, reason="solve_ivp's LSODA warning is printed on stderr past the one line")
 def test_a_stiff_run_prints_no_integrator_warning():
     ended = run_hop(["takeoff", "--json", f"--set={RHS_CAP}", "--set=contact.friction_mu=99999999999999999999999999"])
     assert not ended.warnings, ended.warnings
@@ -265,8 +256,7 @@ FILE_COUNTS: Counter = Counter()
 
 def test_takeoff_with_a_random_config_file_is_a_valid_run_or_one_line(tmp_path):
     """``hop takeoff --json --config FILE`` with ``config_files`` content, always with the
-    ``RHS_CAP`` override. Integers of more than 4300 digits cannot arise (the values are drawn
-    below 2**70): they are the known failure tested above."""
+    ``RHS_CAP`` override (integers past 4300 digits: ``test_config_file_value_of_an_integer_over_4300_digits_is_one_line``)."""
     FILE_COUNTS.clear()
     path = tmp_path / "params.yaml"
 
@@ -282,17 +272,14 @@ def test_takeoff_with_a_random_config_file_is_a_valid_run_or_one_line(tmp_path):
     assert FILE_COUNTS[VALID] > 0 and FILE_COUNTS[BAD_INPUT] > 0
 
 
-TAG_REASON = "a YAML !!int or !!float tag on text that is no number escapes parsing as ValueError"
 
 
-@pytest.mark.xfail(strict=True, reason=TAG_REASON)
 @pytest.mark.parametrize("value", ["!!int x", "!!float x"])
 def test_set_value_tagged_as_a_number_it_is_not_is_one_line(value):
     ended = run_hop(["takeoff", "--json", f"--set=gravity.model={value}"])
     assert classify(ended) == BAD_INPUT
 
 
-@pytest.mark.xfail(strict=True, reason=TAG_REASON)
 def test_config_file_value_tagged_as_a_number_it_is_not_is_one_line(tmp_path):
     path = tmp_path / "tagged.yaml"
     path.write_text("gravity:\n  model: !!int x\n")
@@ -300,7 +287,6 @@ def test_config_file_value_tagged_as_a_number_it_is_not_is_one_line(tmp_path):
     assert classify(ended) == BAD_INPUT
 
 
-@pytest.mark.xfail(strict=True, reason="argparse prints its usage line before the error line")
 @pytest.mark.parametrize("argv", [["config", "-x"], ["takeoff", "--bogus"]])
 def test_an_unknown_option_is_one_line(argv):
     ended = run_hop(argv)

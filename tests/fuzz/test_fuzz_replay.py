@@ -97,8 +97,6 @@ def test_replay_summary_of_a_damaged_recording_summarises_or_is_one_line(whole, 
     assert COUNTS[VALID] > 0 and COUNTS[BAD_INPUT] > 0
 
 
-@pytest.mark.xfail(strict=True, reason="--skip-damaged counts each message of a channel whose record is lost "
-                                       "as one more damaged chunk, naming the same chunk over and over")
 def test_skip_damaged_names_each_skipped_chunk_once(whole, tmp_path):
     """One byte of the first chunk (which holds the channel records) overwritten: the later
     chunks' messages have no channel; the note must count and name each chunk once."""

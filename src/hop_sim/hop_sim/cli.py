@@ -12,6 +12,7 @@ import math
 import pathlib
 import platform
 import sys
+import warnings
 
 import hop_sim
 from hop_sim import share
@@ -373,8 +374,17 @@ def _examples(command: str) -> str:
     return "examples:\n" + "\n".join(f"  {line}" for line in EXAMPLES[command])
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, its errors one line (``hop: takeoff: unrecognized arguments: -x``,
+    exit 2) instead of the usage and the error; ``--help`` shows the usage."""
+
+    def error(self, message: str):
+        name = self.prog.removeprefix("hop").strip()
+        raise UsageError(f"{name}: {message}" if name else message)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hop", description="Hopping-rover simulation stack.",
+    parser = _Parser(prog="hop", description="Hopping-rover simulation stack.",
                                      epilog=_examples("hop"), formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -479,12 +489,18 @@ def _add_run_commands(command: Callable[[str, str], argparse.ArgumentParser]) ->
 
 
 def main(argv: list[str] | None = None) -> int:
+    # A solver's own warnings (LSODA's "repeated convergence failures") are not for the user:
+    # the run's result says what failed, in one line.
+    warnings.filterwarnings("ignore", category=UserWarning, module=r"scipy\.integrate")
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
         return args.func(args)
     except UsageError as exc:
-        print(f"hop: {exc}", file=sys.stderr)
+        # A line break or another control character in what was typed is shown escaped, so the
+        # message stays one line.
+        message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(exc))
+        print(f"hop: {message}", file=sys.stderr)
         return 2
 
 

@@ -198,6 +198,13 @@ def read_yaml_text(path: str | pathlib.Path) -> tuple[str, Any]:
         raise ConfigError(_yaml_place(path, exc), NO_VALUE, f"not valid YAML ({_yaml_problem(exc)})") from None
     except RecursionError:
         raise ConfigError(str(path), NO_VALUE, "nested too deeply") from None
+    except ValueError as exc:     # a tagged or huge scalar PyYAML's constructors cannot make
+        raise ConfigError(str(path), NO_VALUE, f"a value cannot be read ({_first_line(exc)})") from None
+
+
+def _first_line(exc: Exception) -> str:
+    line = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return line if len(line) <= 100 else line[:97] + "..."
 
 
 def parameters_from_file(path: str | pathlib.Path,
@@ -257,6 +264,9 @@ def parse_override(text: str) -> tuple[str, Any]:
         raise ConfigError(f"--set {key.strip()}", NO_VALUE, f"cannot parse value {raw[:40]!r}") from None
     except RecursionError:
         raise ConfigError(f"--set {key.strip()}", NO_VALUE, "value nested too deeply") from None
+    except ValueError as exc:     # a tagged or huge scalar PyYAML's constructors cannot make
+        raise ConfigError(f"--set {key.strip()}", NO_VALUE, f"cannot parse value {raw[:40]!r} "
+                          f"({_first_line(exc)})") from None
     return key.strip(), value
 
 

@@ -51,6 +51,10 @@ class ConfigError(HopError, ValueError):
         self.key = key
         self.value = value
         self.allowed = allowed
+        # A key with a line break or another control character is shown quoted, so the message
+        # stays one line.
+        key = key if key.isprintable() else repr(key)
+        allowed = allowed if allowed.isprintable() else repr(allowed)
         if value is NO_VALUE:
             message = f"{key}: {allowed}"
         else:

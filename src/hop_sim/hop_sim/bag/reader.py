@@ -117,9 +117,11 @@ class RecordingSummary:
             known = sum(n for n in held if n is not None)
             count = (_messages(known) if None not in held else
                      f"at least {_messages(known)}" if known else "an unknown number of messages")
-            many = len(self.damaged) != 1
-            parts.append(f"{len(self.damaged)} damaged {kind}{'s' if many else ''} (at byte"
-                         f"{'s' if many else ''} {', '.join(str(d.offset) for d in self.damaged)}) "
+            # Several skips in one record (each message of a chunk whose channel was lost) name it once.
+            offsets = list(dict.fromkeys(d.offset for d in self.damaged))
+            many = len(offsets) != 1
+            parts.append(f"{len(offsets)} damaged {kind}{'s' if many else ''} (at byte"
+                         f"{'s' if many else ''} {', '.join(str(o) for o in offsets)}) "
                          f"holding {count}")
         if self.undecodable:
             topics = ", ".join(f"{t.undecodable} on {t.topic}" for t in sorted(
