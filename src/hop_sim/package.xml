@@ -30,8 +30,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-trimesh-pip</exec_depend>
   <!-- rosdep has no key for these; install them from PyPI (requirements.txt pins them):
-       mcap (recording, replay), mcap-ros2-support (hop replay's summary), zstandard (replay's
-       chunk errors), distributed (studies on a Dask cluster; it brings dask) and foxglove-sdk
+       mcap (recording, replay), mcap-ros2-support (hop replay's summary), zstandard and lz4
+       (the reader's own chunk decompression, checked against the chunk's CRC), distributed (studies on a Dask cluster; it brings dask) and foxglove-sdk
        (hop view's Foxglove WebSocket server). -->
 
   <!-- hop demo starts hop_control's controller as a separate process when it is installed;

@@ -25,17 +25,23 @@ def _reply(proc: subprocess.Popen, timeout_s: float = 120.0) -> dict:
 
 
 def test_the_controller_ended_mid_request_answers_exits_0_and_the_simulator_serves_on(ros_env, processes):
+    """SIGINT twice (the request is answered, exit 0), then SIGKILL: the simulator, which
+    finishes each hop it was given, serves a new controller's plan and hop."""
     sim = processes.start([SIMULATOR], ros_env)
     wait_for_line(sim, "simulator ready")
-    for _ in range(3):
+    for sig in (signal.SIGINT, signal.SIGINT, signal.SIGKILL):
         ctl = processes.start([CONTROLLER], ros_env)
         wait_for_line(ctl, "controller ready")
         client = _plan(processes, ros_env, "plan", "2", "execute")
         wait_for_line(ctl, "/plan_hop: 2.0 m by paper, executing")
         time.sleep(1.0)                      # the trial hop is being simulated
         started = time.monotonic()
-        ctl.send_signal(signal.SIGINT)
+        ctl.send_signal(sig)
         _out, err = ctl.communicate(timeout=15.0)
+        if sig == signal.SIGKILL:            # no answer comes; the simulator finishes the hop alone
+            client.kill()
+            client.wait(timeout=10.0)
+            continue
         assert ctl.returncode == 0 and "Traceback" not in err, err
         assert time.monotonic() - started < 10.0
         reply = _reply(client)
