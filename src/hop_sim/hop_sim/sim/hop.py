@@ -448,6 +448,7 @@ class HopSimulation:
             if result.takeoff is None and follow != "settle":
                 run.candidate = self._takeoff(t - t_brake, y, run.micro_contacts)
                 run.takeoff_state = y.copy()
+                run.calm_since = None          # a calm before this contact ended does not carry past it
         elif hit_gap:
             run.in_contact = True
             run.contact_since = t
