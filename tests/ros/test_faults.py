@@ -18,6 +18,19 @@ def _plan(processes, env, *args: str) -> subprocess.Popen:
     return processes.start(["python", str(CLIENT), *args], env)
 
 
+def _started(processes, env, args: list[str], ready: str) -> subprocess.Popen:
+    proc = processes.start(args, env)
+    wait_for_line(proc, ready)
+    return proc
+
+
+def _ends_cleanly(proc: subprocess.Popen, timeout_s: float = 20.0) -> None:
+    """SIGINT ends ``proc`` with exit 0 and no traceback."""
+    proc.send_signal(signal.SIGINT)
+    _out, err = proc.communicate(timeout=timeout_s)
+    assert proc.returncode == 0 and "Traceback" not in err, err
+
+
 def _reply(proc: subprocess.Popen, timeout_s: float = 120.0) -> dict:
     out, err = proc.communicate(timeout=timeout_s)
     assert proc.returncode == 0, err
@@ -27,11 +40,9 @@ def _reply(proc: subprocess.Popen, timeout_s: float = 120.0) -> dict:
 def test_the_controller_ended_mid_request_answers_exits_0_and_the_simulator_serves_on(ros_env, processes):
     """SIGINT twice (the request is answered, exit 0), then SIGKILL: the simulator, which
     finishes each hop it was given, serves a new controller's plan and hop."""
-    sim = processes.start([SIMULATOR], ros_env)
-    wait_for_line(sim, "simulator ready")
+    sim = _started(processes, ros_env, [SIMULATOR], "simulator ready")
     for sig in (signal.SIGINT, signal.SIGINT, signal.SIGKILL):
-        ctl = processes.start([CONTROLLER], ros_env)
-        wait_for_line(ctl, "controller ready")
+        ctl = _started(processes, ros_env, [CONTROLLER], "controller ready")
         client = _plan(processes, ros_env, "plan", "2", "execute")
         wait_for_line(ctl, "/plan_hop: 2.0 m by paper, executing")
         time.sleep(1.0)                      # the trial hop is being simulated
@@ -47,20 +58,15 @@ def test_the_controller_ended_mid_request_answers_exits_0_and_the_simulator_serv
         reply = _reply(client)
         assert not reply["success"] and reply["reason"] == "the controller is shutting down", reply
     # The simulator is consistent: a new controller plans and executes a hop with it.
-    ctl = processes.start([CONTROLLER], ros_env)
-    wait_for_line(ctl, "controller ready")
+    _started(processes, ros_env, [CONTROLLER], "controller ready")
     reply = _reply(_plan(processes, ros_env, "plan", "0.5", "execute"), 240.0)
     assert reply["success"], reply
-    sim.send_signal(signal.SIGINT)
-    _out, err = sim.communicate(timeout=20.0)
-    assert sim.returncode == 0 and "Traceback" not in err, err
+    _ends_cleanly(sim)
 
 
 def test_a_simulator_killed_mid_hop_gives_a_failed_answer_and_a_new_one_is_served(ros_env, processes):
-    sim = processes.start([SIMULATOR], ros_env)
-    wait_for_line(sim, "simulator ready")
-    ctl = processes.start([CONTROLLER, "--ros-args", "-p", "hop_timeout_s:=8.0"], ros_env)
-    wait_for_line(ctl, "controller ready")
+    sim = _started(processes, ros_env, [SIMULATOR], "simulator ready")
+    ctl = _started(processes, ros_env, [CONTROLLER, "--ros-args", "-p", "hop_timeout_s:=8.0"], "controller ready")
     client = _plan(processes, ros_env, "plan", "2", "execute")
     wait_for_line(ctl, "/plan_hop: 2.0 m by paper, executing")
     time.sleep(1.0)
@@ -70,10 +76,7 @@ def test_a_simulator_killed_mid_hop_gives_a_failed_answer_and_a_new_one_is_serve
     reply = _reply(client)
     assert not reply["success"] and "hop_timeout_s = 8 s" in reply["reason"], reply
     assert time.monotonic() - started < 15.0
-    sim = processes.start([SIMULATOR], ros_env)
-    wait_for_line(sim, "simulator ready")
+    _started(processes, ros_env, [SIMULATOR], "simulator ready")
     reply = _reply(_plan(processes, ros_env, "plan", "0.5", "execute"), 240.0)
     assert reply["success"], reply
-    ctl.send_signal(signal.SIGINT)
-    _out, err = ctl.communicate(timeout=15.0)
-    assert ctl.returncode == 0 and "Traceback" not in err, err
+    _ends_cleanly(ctl, 15.0)

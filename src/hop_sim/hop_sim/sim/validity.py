@@ -102,9 +102,9 @@ def rest_problem(depth_m: NDArray[np.float64]) -> str | None:
 
 
 def escape_speed(gravity: GravityModel, r: NDArray[np.float64], v_frame: NDArray[np.float64]) -> float | None:
-    """``(inertial speed, escape speed)`` comparison for a point-mass body: the escape speed at
-    ``r`` (m/s) when the inertial speed of ``v_frame`` (frame velocity) reaches it, else
-    ``None``; ``None`` also for a uniform field, which nothing escapes."""
+    """For a point-mass body, the escape speed at ``r`` (m/s) when the inertial speed of the
+    frame velocity ``v_frame`` reaches it, else ``None``; ``None`` also for a uniform field,
+    which nothing escapes."""
     if not isinstance(gravity, PointMassGravity):
         return None
     d = np.asarray(r, dtype=float) - gravity.center_m
