@@ -34,6 +34,7 @@
       yaw_rad: 0.0
       placement: settled        # settled: at rest on what holds it; placed: level, lowered onto it
       clearance_m: 0.0          # placed: this far above the first terrain body under it
+      rest: coulomb             # settled: coulomb (rigid contact, Coulomb friction holds it) or settle (the regularised model settles it)
     integrator:
       method: LSODA
       rtol: 1.0e-8

@@ -67,6 +67,7 @@ DEFAULTS: dict[str, Any] = {
     "start.yaw_rad": 0.0,
     "start.placement": "settled",          # settled (at rest on what holds it) or placed (level, lowered)
     "start.clearance_m": 0.0,              # placed: this far above the first terrain body under it
+    "start.rest": "coulomb",               # settled: coulomb (Coulomb friction holds it) or settle (the model settles it)
     "integrator.method": "LSODA",
     "integrator.rtol": 1.0e-8,
     "integrator.atol_scale": 1.0,          # multiplies every absolute tolerance
@@ -121,6 +122,8 @@ KEYS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "start.yaw_rad": ("start yaw about +z (rad)", _ANY),
     "start.placement": ("settled (at rest on what holds it) or placed (level, lowered)", _ANY),
     "start.clearance_m": ("placed: height above the first terrain body under it (m), >= 0", _POSITIVE),
+    "start.rest": ("settled: what holds the rover where it tipped: coulomb (rigid contact, Coulomb friction) "
+                   "or settle (the regularised model settles it)", _ANY),
     "integrator.method": ("stiff solver of solve_ivp: LSODA, BDF or Radau", _ANY),
     "integrator.rtol": ("relative tolerance of the integrator, in [1e-14, 1e-3]", (1e-14, 1e-3)),
     "integrator.atol_scale": ("factor on every absolute tolerance, in (0, 1e4]", (0.0, 1e4)),

@@ -24,7 +24,7 @@ from hop_sim.model.terrain import FlatTerrain, RockTerrain, make_terrain
 from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.sim.hop import HopResult, HopSettings, HopSimulation, IntegratorSettings
-from hop_sim.sim.placement import placed_state, settled_state
+from hop_sim.sim.placement import REST_TESTS, placed_state, settled_state
 from hop_sim.sim.validity import rest_problem
 
 
@@ -138,7 +138,7 @@ class Scenario:
             if not all(math.isfinite(v) for v in (x_m, y_m, yaw)):
                 raise ConfigError("start", [x_m, y_m, yaw_rad], "x, y and yaw must be finite")
             return self.resting_state(x_m, y_m, yaw)
-        state = settled_state(self.simulation, x_m, y_m, yaw)
+        state = settled_state(self.simulation, x_m, y_m, yaw, rest=self.config["start.rest"])
         problem = rest_problem(self.simulation.terrain.elements(self.simulation.placed_hull(state)).depth)
         if problem is not None:
             raise SimulationError(problem)
@@ -242,5 +242,7 @@ def _check_start(cfg: dict[str, Any]) -> None:
         raise ConfigError("start.placement", placement, "must be settled or placed")
     if clearance < 0.0:
         raise ConfigError("start.clearance_m", clearance, "must be >= 0")
+    if cfg["start.rest"] not in REST_TESTS:
+        raise ConfigError("start.rest", cfg["start.rest"], f"must be one of {', '.join(REST_TESTS)}")
     if clearance > 0.0 and placement != "placed":
         raise ConfigError("start.clearance_m", clearance, "applies to start.placement = placed only")

@@ -1,10 +1,11 @@
 """Placing the rover on a terrain: at rest (``settled_state``) or level above it (``placed_state``).
 
 The configured starts of a hop (``start.placement``): ``settled`` puts the rover at rest where
-it is placed, on the bodies that hold it, by a quasi-static tip onto its supports (or, where
-that finds no rest, a dynamic settle with ``HopSimulation.settle``) and a static finish in
-which the springs of eq. 8 carry the weight with no tilting moment; ``placed`` lowers it,
-level, to a clearance above the first terrain body under it. Both are functions of a
+it is placed, on the bodies that hold it, by a quasi-static tip onto its supports and a static
+finish in which the springs of eq. 8 carry the weight; whether friction holds it there is
+decided by ``start.rest`` (``REST_TESTS``), and where it does not, a dynamic settle with
+``HopSimulation.settle`` finds the rest. ``placed`` lowers it, level, to a clearance above the
+first terrain body under it. Both are functions of a
 ``HopSimulation`` (its rover, contact law, terrain and gravity) and a pose, and ask it for
 the gap, the contact state and the settle; neither changes it.
 """
@@ -15,7 +16,7 @@ import math
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import brentq, root
+from scipy.optimize import brentq, linprog, root
 from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
@@ -27,7 +28,14 @@ from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.sim.hop import HopSimulation
 
-__all__ = ["placed_state", "settled_state"]
+__all__ = ["REST_TESTS", "coulomb_balance", "placed_state", "settled_state"]
+
+#: How ``settled_state`` decides that friction holds the rover where it tipped (``start.rest``):
+#: ``coulomb``, rigid contact with Coulomb friction at the contact patches can balance its weight
+#: (``coulomb_balance``); ``settle``, the net load of the springs leans less than ``mu`` and, where
+#: it does not or no spring balance is found, the regularised model itself settles it
+#: (``HopSimulation.settle``), creeping until it is slower than ``hop.settle_speed_m_s``.
+REST_TESTS = ("coulomb", "settle")
 
 # Lowering the rover by its gap stops this close to the drop height, or after this many steps
 # (the gap understates the distance where only edge pairs separate, and steps there are short).
@@ -50,50 +58,112 @@ _PIVOT_TOL_M = 1e-10
 _PIVOT_MAX_RAD = 0.5 * math.pi
 _PIVOTS = 24
 _UP = np.array([0.0, 0.0, 1.0])
+# Coulomb's cone at each contact-patch corner, as the pyramid of this many edges inscribed in it
+# (it holds a friction force at most 1 - cos(pi / 16) = 1.9 % short of mu F_n), and how closely
+# the balance found must match the weight (relative to it, moments to it times the hull radius).
+_CONE_EDGES = 16
+_BALANCE_TOL = 1e-6
 
 
 def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.0, *,
-                  drop_m: float = 0.0, max_time_s: float = 3000.0, dynamic: bool = False) -> NDArray[np.float64]:
+                  drop_m: float = 0.0, max_time_s: float = 3000.0, dynamic: bool = False,
+                  rest: str = "coulomb") -> NDArray[np.float64]:
     """The rover of ``sim`` at rest on its terrain at (x, y), turned by ``yaw`` about +z:
     state (13,).
 
     1. The rover, level, is lowered until its hull is ``drop_m`` above the first terrain body
        under it (stepping down by the gap, which never exceeds the true distance).
-    2. It tips onto the bodies that will hold it. By default quasi-statically
-       (``_tip_to_rest``): it turns about its support, a point or an edge, the way gravity
-       pulls it until it touches something new, and again, until its centre of mass is over
-       the polygon of its supports. That is the path of a slow tip with friction holding the
-       supports, with no bounce: the paper places its rover at rest, and how it came to rest is
-       not part of its study. With ``dynamic=True``, or if the quasi-static path finds no rest
-       (a support that friction cannot hold, no next contact, too many pivots), the rover is
-       released at rest, where that path ended or else where it was lowered, and integrated
-       with the model as it is (``HopSimulation.settle``) until at rest in contact by the
-       hop's rest test (``hop.settle_speed_m_s`` for ``hop.settle_time_s``).
+    2. It tips onto the bodies that will hold it, quasi-statically (``_tip_to_rest``): it turns
+       about its support, a point or an edge, the way gravity pulls it until it touches
+       something new, and again, until its centre of mass is over the polygon of its supports.
+       That is the path of a slow tip with friction holding the supports, with no bounce: the
+       paper places its rover at rest, and how it came to rest is not part of its study.
     3. The pose is finished statically: height and tilt are adjusted until the springs
-       (eq. 8) carry the weight with no tilting moment. (Integrating that last part would
-       take minutes: eq. 9 scales the damping with the depth, here a fraction of a
-       millimetre, and barely damps the small bounce left on the rocks.)
+       (eq. 8) carry the weight with no tilting moment, or, where no such pose is near, the
+       height alone until they carry the weight. (Integrating that last part would take
+       minutes: eq. 9 scales the damping with the depth, here a fraction of a millimetre,
+       and barely damps the small bounce left on the rocks.)
+    4. Friction must hold it there. With ``rest = "coulomb"``: rigid contact with Coulomb
+       friction at the corners of the contact patches can balance the weight, force and
+       moment (``coulomb_balance``). With ``rest = "settle"``: the springs' net load leans less
+       than ``mu`` from the vertical at a pose of exact spring balance.
+
+    Where that path finds no rest (friction does not hold, no next contact, too many pivots),
+    and with ``dynamic=True`` or a ``drop_m``, the rover is released at rest, where the path
+    ended or else where it was lowered, and integrated with the model as it is
+    (``HopSimulation.settle``) until at rest in contact by the hop's rest test
+    (``hop.settle_speed_m_s`` for ``hop.settle_time_s``), then finished as in 3. Under the
+    regularised friction of eq. 11 a rover that Coulomb friction holds still creeps, at
+    ``v_eps F_t / (2 mu F_n)``, so that settle ends only where the load leans little.
 
     The state returned is at rest in the frame (``dynamics.at_rest``: zero velocity, the shell
-    turning with a spinning frame). Friction holds the rover there (its
-    tangential load is below ``mu`` times the normal load); the regularised friction of
-    eq. 11 does not hold it quite still but lets it creep at ``v_eps F_t / (2 mu F_n)``.
+    turning with a spinning frame).
 
     Raises ``ConfigError`` naming ``start.x_m`` / ``start.y_m`` / ``start.yaw_rad`` for a
-    position off the terrain (the hull must fit on the plane) or a non-finite value, and
-    ``hop.SimulationError`` if the dynamic settle is not at rest after ``max_time_s``.
+    position off the terrain (the hull must fit on the plane) or a non-finite value, or
+    ``start.rest`` for an unknown rest test, and ``hop.SimulationError`` if the dynamic settle
+    is not at rest after ``max_time_s``.
     """
+    if rest not in REST_TESTS:
+        raise ConfigError("start.rest", rest, f"must be one of {', '.join(REST_TESTS)}")
     state = placed_state(sim, x_m, y_m, yaw_rad, drop_m, pressed=False)
     if not dynamic and drop_m == 0.0:
         tipped = _tip_to_rest(sim, state)
         if tipped is not None:
             static = _static_pose(sim, tipped)
+            if rest == "coulomb":
+                # The spring balance, else (or if its tilt has lifted a support) the tipped pose
+                # pressed in until the springs carry the weight.
+                for held in (static, _pressed(sim, tipped)) if static is not tipped else (_pressed(sim, tipped),):
+                    if held is not None and coulomb_balance(sim, held) is not None:
+                        return at_rest(held, sim.gravity)
             # _static_pose returns states at rest in the frame (its poses go through at_rest).
-            if static is not tipped and _held_by_friction(sim, static):
+            elif static is not tipped and _held_by_friction(sim, static):
                 return static
             # Released where the quasi-static path ended, on the supports it found.
             state = at_rest(tipped, sim.gravity)
     return _static_pose(sim, at_rest(sim.settle(state, max_time_s), sim.gravity))
+
+
+def coulomb_balance(sim: HopSimulation, state: NDArray[np.float64]) -> float | None:
+    """Whether rigid contact with Coulomb friction (``contact.friction_mu``) holds the rover of
+    ``sim`` at rest in ``state`` (13,): the largest residual of the best balance of its
+    weight (``effective_acceleration``) by forces at the corners of its contact patches
+    (the cells of the elements of eq. 8), each inside the friction cone about its element's
+    normal, relative to the weight (moments to the weight times the hull radius); ``None`` if
+    no such forces balance it.
+
+    A linear program (HiGHS, through ``scipy.optimize.linprog``): each corner's force is a
+    non-negative combination of the ``_CONE_EDGES`` edges of the pyramid inscribed in its cone,
+    and the forces must sum to minus the weight with no moment about the centre of mass. The
+    spring forces of eq. 8 are one such set when friction holds with no slip; the regularised
+    friction of eq. 11 gives none at rest, which is why the rest test is rigid."""
+    elements = sim.terrain.elements(sim.placed_hull(state), outlined=True)
+    if len(elements) == 0:
+        return None
+    weight = sim.model.mass_kg * effective_acceleration(sim.gravity, state[0:3])
+    scale = float(np.linalg.norm(weight))
+    if scale == 0.0:
+        return 0.0
+    corners = np.concatenate([elements.cell(k) for k in range(len(elements))])
+    normals = np.repeat(elements.normals, elements.cell_count, axis=0)
+    side = np.cross(normals, np.where(np.abs(normals[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
+    side /= np.linalg.norm(side, axis=1)[:, None]
+    other = np.cross(normals, side)
+    phi = 2.0 * math.pi * np.arange(_CONE_EDGES) / _CONE_EDGES
+    mu = sim.contact.friction_mu
+    # edges[i, j]: corner i's j-th pyramid edge, normal plus mu times a tangent direction.
+    edges = normals[:, None, :] + mu * (np.cos(phi)[None, :, None] * side[:, None, :]
+                                        + np.sin(phi)[None, :, None] * other[:, None, :])
+    arms = np.broadcast_to((corners - state[0:3])[:, None, :], edges.shape)
+    # Unknowns: the edges' weights, in units of the weight; rows: force, then moment / radius.
+    a_eq = np.concatenate([edges, np.cross(arms, edges) / sim.hull_radius_m], axis=2).reshape(-1, 6).T
+    b_eq = np.concatenate([-weight / scale, np.zeros(3)])
+    solution = linprog(np.ones(a_eq.shape[1]), A_eq=a_eq, b_eq=b_eq, bounds=(0.0, None), method="highs")
+    if solution.status != 0:
+        return None
+    residual = float(np.abs(a_eq @ solution.x - b_eq).max())
+    return residual if residual <= _BALANCE_TOL else None
 
 
 def placed_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.0,

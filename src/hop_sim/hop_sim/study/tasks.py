@@ -63,7 +63,7 @@ def _start(built: scenario.Scenario) -> np.ndarray:
         return built.start_state()
     key = json.dumps({k: v for k, v in cfg.items() if not k.startswith("brake.")}, sort_keys=True)
     state = _cached(_SETTLED, key, _MAX_SETTLED, lambda: settled_state(
-        built.simulation, cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"]))
+        built.simulation, cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"], rest=cfg["start.rest"]))
     return state.copy()
 
 
