@@ -2,10 +2,11 @@
 
 Run from the repository root:
 
-    PYTHONPATH=src/hop_sim python benchmarks/bench_settle.py [--spots 20]
+    PYTHONPATH=src/hop_sim python benchmarks/bench_settle.py [--spots 20] [--rest coulomb|settle|both]
 
 For each preset, ``--spots`` random (x, y, yaw) (seeded), the time of one placement, and how
-many placements the quasi-static path handed to the dynamic settle (``HopSimulation.settle``).
+many placements the quasi-static path handed to the dynamic settle (``HopSimulation.settle``),
+with the rest test ``start.rest`` given (``placement.REST_TESTS``; ``both`` runs each in turn).
 """
 
 from __future__ import annotations
@@ -18,13 +19,20 @@ import numpy as np
 
 from hop_sim import config, scenario
 from hop_sim.model.rockfield import PRESETS
-from hop_sim.sim.placement import settled_state
+from hop_sim.sim.placement import REST_TESTS, settled_state
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--spots", type=int, default=20)
+    parser.add_argument("--rest", choices=[*REST_TESTS, "both"], default="coulomb")
     args = parser.parse_args()
+    for rest in REST_TESTS if args.rest == "both" else (args.rest,):
+        _placements(rest, args.spots)
+
+
+def _placements(rest: str, spots: int) -> None:
+    print(f"start.rest = {rest}")
     print(f"{'preset':16s} {'median':>9s} {'max':>9s}  dynamic")
     for preset in PRESETS:
         if preset == "flat":
@@ -42,11 +50,11 @@ def main() -> None:
         sim.settle = counted
         rng = np.random.default_rng(3)
         times = []
-        for x, y, yaw in rng.uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 2.0 * math.pi], (args.spots, 3)):
+        for x, y, yaw in rng.uniform([-0.8, -0.8, 0.0], [0.8, 0.8, 2.0 * math.pi], (spots, 3)):
             start = time.perf_counter()
-            settled_state(sim, x, y, yaw)
+            settled_state(sim, x, y, yaw, rest=rest)
             times.append(time.perf_counter() - start)
-        print(f"{preset:16s} {np.median(times) * 1e3:7.0f} ms {max(times):7.2f} s  {dynamic_runs}/{args.spots}",
+        print(f"{preset:16s} {np.median(times) * 1e3:7.0f} ms {max(times):7.2f} s  {dynamic_runs}/{spots}",
               flush=True)
 
 
