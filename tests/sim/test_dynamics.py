@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from hop_sim.errors import ConfigError
-from hop_sim.model.attitude import normalize, quat_derivative, quat_from_rotvec, rotation_matrix
+from hop_sim.model.attitude import normalize, quat_derivative, quat_from_rotvec, quat_multiply, rotation_matrix
 from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import PointMassGravity, UniformGravity
 from hop_sim.model.rover import RoverModel
@@ -54,6 +54,14 @@ def integrate(y0, t_end, model, gravity, brake=None, wrench_fn=None, t_eval=()):
 
 
 # --- quaternion convention (attitude.py) ---------------------------------------------
+
+def test_quaternion_product_composes_rotations_as_scipy_does():
+    rng = np.random.default_rng(4)
+    for a, b in rng.normal(size=(50, 2, 4)):
+        a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+        expected = (Rotation.from_quat(a) * Rotation.from_quat(b)).as_matrix()
+        np.testing.assert_allclose(rotation_matrix(quat_multiply(a, b)), expected, atol=1e-15, rtol=0.0)
+
 
 def test_rotation_matrix_equals_scipy_for_random_quaternions():
     quats = Rotation.random(200, random_state=7).as_quat()

@@ -35,7 +35,7 @@ import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["normalize", "quat_derivative", "quat_from_rotvec", "rotation_matrix"]
+__all__ = ["normalize", "quat_derivative", "quat_from_rotvec", "quat_multiply", "rotation_matrix"]
 
 
 def normalize(q: ArrayLike) -> NDArray[np.float64]:
@@ -126,3 +126,14 @@ def quat_from_rotvec(rotvec: ArrayLike) -> NDArray[np.float64]:
     safe = np.where(small, 1.0, angle)
     scale = np.where(small, 0.5 - angle * angle / 48.0, np.sin(half) / safe)
     return np.concatenate([scale * rotvec, np.cos(half)], axis=-1)
+
+
+def quat_multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Hamilton product ``a b`` of scalar-last quaternions (shape ``(4,)``): the rotation ``b``
+    followed by ``a``, as ``Rotation.from_quat(a) * Rotation.from_quat(b)``."""
+    ax, ay, az, aw = np.asarray(a, dtype=float)
+    bx, by, bz, bw = np.asarray(b, dtype=float)
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])

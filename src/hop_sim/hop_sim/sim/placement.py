@@ -18,11 +18,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq, linprog, root
 from scipy.spatial import ConvexHull, QhullError
-from scipy.spatial.transform import Rotation
 
 from hop_sim.config import is_number
 from hop_sim.errors import ConfigError
-from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
+from hop_sim.model.attitude import quat_from_rotvec, quat_multiply, rotation_matrix
 from hop_sim.model.geometry import unit
 from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
@@ -247,15 +246,15 @@ def _tip_to_rest(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.f
         point = point + _PIVOT_LIFT_M * _UP
         lifted = state.copy()
         lifted[2] += _PIVOT_LIFT_M
-        base = Rotation.from_quat(lifted[6:10])
+        base = lifted[6:10].copy()
         arm = lifted[0:3] - point
-        reach = float(np.linalg.norm(np.cross(hull_vertices @ base.as_matrix().T + arm, axis), axis=1).max())
+        reach = float(np.linalg.norm(np.cross(hull_vertices @ rotation_matrix(base).T + arm, axis), axis=1).max())
 
         def turned(phi: float) -> NDArray[np.float64]:
-            turn = Rotation.from_rotvec(phi * axis)
+            turn = quat_from_rotvec(phi * axis)
             out = lifted.copy()
-            out[0:3] = point + turn.apply(arm)
-            out[6:10] = (turn * base).as_quat()
+            out[0:3] = point + rotation_matrix(turn) @ arm
+            out[6:10] = quat_multiply(turn, base)
             return out
 
         lo, hi = 0.0, None
@@ -345,16 +344,16 @@ def _static_pose(sim: HopSimulation, rest: NDArray[np.float64]) -> NDArray[np.fl
     pose is not found nearby or no longer touches the terrain."""
     weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, rest[0:3])[2])
     scale = abs(weight)
-    rot = Rotation.from_quat(rest[6:10])
+    rot = rest[6:10].copy()
 
     def pose(p):
         out = rest.copy()
         out[2] += p[0] * _HEIGHT_STEP_M
-        out[6:10] = (Rotation.from_rotvec([p[1] * _TILT_STEP_RAD, p[2] * _TILT_STEP_RAD, 0.0]) * rot).as_quat()
+        out[6:10] = quat_multiply(quat_from_rotvec([p[1] * _TILT_STEP_RAD, p[2] * _TILT_STEP_RAD, 0.0]), rot)
         return at_rest(out, sim.gravity)
 
     def residual(p):
-        _, force, moment, _, _ = sim.contact_state(pose(p))
+        force, moment = _spring_wrench(sim, pose(p))
         return [(force[2] + weight) / scale, moment[0] / (scale * sim.hull_radius_m),
                 moment[1] / (scale * sim.hull_radius_m)]
 
@@ -384,7 +383,7 @@ def _pressed(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.float
     def lift(dz):
         moved = still.copy()
         moved[2] += dz
-        return (sim.contact_state(moved)[1][2] + weight) / abs(weight)
+        return (_spring_wrench(sim, moved)[0][2] + weight) / abs(weight)
 
     step, start = 1e-9, lift(0.0)
     side = -1.0 if start < 0.0 else 1.0
@@ -397,3 +396,10 @@ def _pressed(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.float
     out = still.copy()
     out[2] += brentq(lift, 0.0, side * step, xtol=1e-12) if start != 0.0 else 0.0
     return out
+
+
+def _spring_wrench(sim: HopSimulation, still: NDArray[np.float64]):
+    """The contact force and moment about the centre of mass (3,) (3,) on the rover at rest in
+    the frame in ``still``: the springs of eq. 8 alone (no motion, so no damping or friction),
+    in the integrator's one compiled call (``terrain.wrench``)."""
+    return sim.terrain.wrench(sim.hull, still, sim.contact, sim.gravity.spin_rad_s)
