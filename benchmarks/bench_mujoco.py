@@ -483,7 +483,13 @@ def summary(comparisons: list[Comparison]) -> str:
 
 
 def quick() -> list[dict]:
-    """The two ratios at equal accuracy, flat ground and the 11-12 cm rocks, with fewer runs."""
+    """The two ratios at equal accuracy, flat ground and the 11-12 cm rocks, with fewer runs.
+    Without MuJoCo installed, ``SystemExit`` with the one line that says so (a runner's "cannot
+    run here")."""
+    try:
+        _mujoco()
+    except BenchError as exc:
+        raise SystemExit(str(exc)) from None
     comparisons = [compare([], preset, [1e-5, 3e-6, 1e-6], runs=2) for preset in ("flat", "rocks_11_12cm")]
     return [{"name": f"take-off time ratio ours/MuJoCo, {c.terrain}", "value": c.ratio, "unit": "x",
              "goal": f"<= {goal_of(c.terrain):.1f}", "met": c.ratio <= goal_of(c.terrain)} for c in comparisons]
