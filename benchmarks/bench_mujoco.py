@@ -41,7 +41,7 @@ is a box. The brake (eq. 2, ``model/flywheel.py``) is a velocity servo on the hi
 ``tau = k_v (omega_ref - omega_rel)`` with ``k_v`` = 1e4 N m s/rad, an internal torque pair
 between shell and wheels, ``omega_ref`` being hop_sim's ``BrakeCommand.pair_speed`` at the end
 of each step (beta for t_c, lock-up included): the relative speed follows eq. 2 within about
-1e-3 rad/s of the 5.2 rad/s braked (the summary prints it). Integrator ``implicitfast`` (the
+2e-3 rad/s of the 5.2 rad/s braked (the summary prints it). Integrator ``implicitfast`` (the
 servo's damping implicit), Newton solver, elliptic friction cones, gravity ``g`` along -z, the
 ground plane, and on the rocks every rock whose circumscribed sphere comes within
 ``ROCK_RADIUS_M`` = 0.3 m of the start horizontally, as a convex mesh of hop_sim's rock cut at
@@ -58,7 +58,7 @@ an edge or a corner hop_sim's force grows with the overlap volume (as u^2, u^3),
 linear in the depth per contact point. hop_sim's damping (eq. 9, ramped with the depth) is
 about 1e-5 of critical at the nanometre depths of a resting rover, next to none; MuJoCo runs
 critically damped, its default, because it has to settle the rover on the rocks: on flat
-ground its v_h moves by 0.03 % between dampratio 1, 0.1 and 0.01 at 1e-6 s. Its friction is
+ground its v_h moves by at most 0.03 % between dampratio 1, 0.1 and 0.01 at 1e-6 s. Its friction is
 Coulomb's, without hop_sim's ``v_eps`` regularisation.
 
 Start. hop_sim's start pose (``Scenario.start_state``: resting on the ground, or settled on the
