@@ -31,3 +31,10 @@ clean:
 fuzz: setup
 	@$(ENV) && cd $(ROOT) && HOP_FUZZ_EXAMPLES=$${HOP_FUZZ_EXAMPLES:-10} HOP_FUZZ_RANDOM=1 \
 		python -m pytest -s -q -p no:cacheprovider tests/fuzz $(PYTEST_ARGS)
+
+# Every benchmark, quickly, as one table of figures against their goals (benchmarks/run_all.py);
+# installs the benchmark-only packages (benchmarks/requirements.txt: MuJoCo) first.
+.PHONY: bench
+bench: setup
+	@$(ENV) && cd $(ROOT) && python -m pip install --disable-pip-version-check -q -r benchmarks/requirements.txt \
+		&& python benchmarks/run_all.py $(BENCH_ARGS)
