@@ -9,7 +9,7 @@ benchmark measures, it does not gate), 1 if an entry failed to run. Wall times a
 machine's, with whatever else it is running.
 
 Entries: ``takeoff`` (bench_takeoff.py), ``placement`` (bench_settle.py), ``contact``
-(bench_terrain.py), ``study`` (bench_study.py, a sample of the paper's study, extrapolated, and
+(bench_terrain.py), ``study`` (bench_study.py: the paper's study whole, about 1-2 minutes, and
 the floor its rows imply), ``mujoco`` (bench_mujoco.py; needs ``benchmarks/requirements.txt``),
 ``cluster`` (bench_cluster.py). Not here, because no short version says anything: the soak
 (soak_plan_hop.py), the live node (bench_live_node.py), the whole hop (bench_hop.py) and the
@@ -19,7 +19,6 @@ rotating bodies (bench_rotating.py).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib
 import math
 import pathlib
@@ -60,7 +59,7 @@ def takeoff() -> list[dict]:
         wall = statistics.median(walls)
         out.append(figure(f"take-off, {preset}", wall * 1e3, "ms", "" if goal is None else f"<= {goal * 1e3:g}",
                           None if goal is None else wall <= goal))
-        out.append(figure(f"  per rhs evaluation, {preset}", wall / statistics.median(evals) * 1e6, "us"))
+        out.append(figure(f"  wall time per rhs evaluation, {preset}", wall / statistics.median(evals) * 1e6, "us"))
     return out
 
 
@@ -104,36 +103,36 @@ def contact() -> list[dict]:
 
 
 def study() -> list[dict]:
-    """``paper.yaml`` on a sample of 30 runs per part (5 per terrain) (local cluster, figures and
-    report), extrapolated to its 678 runs; and the floor its rows imply, the runs' own work
-    (rhs evaluations times the cost of one, plus placement) spread over the workers."""
-    import bench_study
+    """``paper.yaml`` whole, as ``make study`` runs it (local cluster, figures and report); and
+    the floor its rows imply: the runs' own work (rhs evaluations times the cost of one, plus
+    placement) spread over the workers, with no integrator, scheduler or analysis overhead."""
+    import warnings
+
     from hop_sim.study.pipeline import run_and_report
     from hop_sim.study.runner import default_workers
     from hop_sim.study.spec import load_study
 
     spec = load_study(ROOT / "config" / "studies" / "paper.yaml")
-    full = len(spec.runs)
-    sample = dataclasses.replace(spec, runs=bench_study.sample_runs(spec, 30))
     out = pathlib.Path(tempfile.mkdtemp(prefix="bench_all_study_"))
+    started = time.perf_counter()
     try:
-        report = run_and_report(sample, out, progress=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            report = run_and_report(spec, out, progress=False)
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    phases, rows = report.phases_s, report.rows
-    analysis = phases["rows"] + phases["export"] + phases["analysis"]
-    estimate = phases["run"] * full / len(sample.runs) + analysis
-    workers = default_workers()
+    wall = time.perf_counter() - started
+    rows = report.rows
     per_eval = _rhs_cost_us()
-    floor_run = [r["rhs_evaluations"] * per_eval[r["terrain"]] * 1e-6 + r["settle_wall_time_s"]
-                 for r in rows if r.get("rhs_evaluations")]
-    floor = statistics.fmean(floor_run) * full / workers
-    return [figure(f"paper study, {len(sample.runs)}-run sample extrapolated to {full}", estimate, "s", "<= 30",
-                   estimate <= 30.0),
-            figure("  its floor: (rhs x cost + placement) x runs / workers", floor, "s"),
+    floor = sum(r["rhs_evaluations"] * per_eval[r["terrain"]] * 1e-6 + r["settle_wall_time_s"]
+                for r in rows if r.get("rhs_evaluations")) / default_workers()
+    return [figure(f"paper study, {len(spec.runs)} take-offs, figures and report", wall, "s", "<= 30", wall <= 30.0),
+            figure("  its floor: (rhs x cost + placement) / workers", floor, "s"),
             figure("  runs' mean wall time, seen by the workers", statistics.fmean(r["wall_time_s"] for r in rows) * 1e3,
                    "ms"),
-            figure("  of which placement", statistics.fmean(r["settle_wall_time_s"] for r in rows) * 1e3, "ms")]
+            figure("  of which placement", statistics.fmean(r["settle_wall_time_s"] for r in rows) * 1e3, "ms"),
+            figure("  mean rhs evaluations per take-off", statistics.fmean(r["rhs_evaluations"] for r in rows
+                                                                           if r.get("rhs_evaluations")), "")]
 
 
 def _rhs_cost_us() -> dict[str, float]:
