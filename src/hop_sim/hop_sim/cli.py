@@ -312,6 +312,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
               f"{outcome.wall_time_s:.1f} s ({outcome.takeoffs_per_s:.2f} take-offs/s)")
         print(f"results: {report.results}, {report.csv}")
         print(f"report: {report.summary['report']} ({len(report.summary['figures'])} figures in {out / 'figures'})")
+    if outcome.lost:
+        print(f"hop: study {report.study.name}: {outcome.lost_summary()}", file=sys.stderr)
     return 1 if outcome.lost else 0
 
 

@@ -59,7 +59,9 @@ class StudyReport:
         """The object ``hop study --json`` prints."""
         o = self.outcome
         return {"study": self.study.name, "out": str(self.out), "runs": o.total, "skipped": o.skipped,
-                "finished": o.finished, "failed": o.failed, "lost": o.lost, "wall_time_s": o.wall_time_s,
+                "finished": o.finished, "failed": o.failed, "lost": o.lost,
+                "lost_runs": [{"id": run.id, "part": run.part, "index": run.index, "reason": reason}
+                              for run, reason in o.lost_runs], "wall_time_s": o.wall_time_s,
                 "takeoffs_per_s": o.takeoffs_per_s, "results": str(self.results), "csv": str(self.csv),
                 "report": self.summary["report"], "figures": self.summary["figures"], "parts": self.summary["parts"]}
 

@@ -3,12 +3,19 @@ progress bar, and ``run_study``, which stores each run's row as it arrives (``st
 
 Execution: a ``distributed.LocalCluster`` of worker processes on 127.0.0.1 (one thread each,
 no dashboard), or an existing Dask scheduler by address; the workers there must import
-``hop_sim`` (the same environment). A task is one ``tasks.execute_task`` call on the runs of one
-``Run.task``.
+``hop_sim`` (the same environment), which ``check_workers`` asks of each before the first run.
+A task is one ``tasks.execute_task`` call on the runs of one ``Run.task``.
+
+A worker that dies (killed, out of memory, its machine lost) loses no run: the scheduler
+computes again what it was running and what it held, on the other workers or on one that
+joins. A task whose worker dies every time it runs (``distributed.scheduler.allowed-failures``
++ 1 times, 4 by default) is given up: its runs are *lost*, without a row, each with the reason
+(``Outcome.lost_runs``), and a rerun tries them again.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import logging
 import math
@@ -16,7 +23,8 @@ import os
 import pathlib
 import sys
 import time
-from dataclasses import dataclass
+from collections import Counter
+from dataclasses import dataclass, field
 
 from hop_sim.study import tasks
 from hop_sim.study.spec import Run, Study, StudyError
@@ -26,6 +34,8 @@ from hop_sim.study.store import DATABASE, ResultStore
 LOOPBACK_HTTP = {"dashboard": False, "dashboard_address": "127.0.0.1:0"}
 #: How long to try to reach a scheduler given by address before giving up (s).
 SCHEDULER_TIMEOUT_S = 10.0
+#: How long a study on a scheduler without workers waits for the first one (s).
+WORKER_TIMEOUT_S = 120.0
 
 
 class Progress:
@@ -33,7 +43,7 @@ class Progress:
     second), else one line per 10 % or 30 s, so that logs stay short."""
 
     def __init__(self, total: int, stream=None, enabled: bool = True) -> None:
-        self.total, self.done, self.errors = total, 0, 0
+        self.total, self.done, self.errors, self.lost = total, 0, 0, 0
         self.stream = stream if stream is not None else sys.stderr
         self.enabled = enabled and total > 0
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -51,11 +61,14 @@ class Progress:
         width = 30
         bar = "#" * round(width * self.done / self.total)
         return (f"[{bar:<{width}}] {self.done}/{self.total} ({100 * self.done / self.total:.0f}%) "
-                f"{rate:.2f} runs/s, ETA {_duration(eta)}" + (f", {self.errors} failed" if self.errors else ""))
+                f"{rate:.2f} runs/s, ETA {_duration(eta)}" + (f", {self.errors} failed" if self.errors else "")
+                + (f", {self.lost} lost" if self.lost else ""))
 
-    def update(self, ok: bool) -> None:
+    def update(self, ok: bool, lost: bool = False) -> None:
+        """One more run done: stored (``ok``: it took off), or ``lost`` without a row."""
         self.done += 1
-        self.errors += not ok
+        self.lost += lost
+        self.errors += not (ok or lost)
         if not self.enabled:
             return
         now = time.monotonic()
@@ -88,14 +101,20 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     a LocalCluster of ``workers`` processes (default: one per core) that listens on 127.0.0.1
     only, without a dashboard, and is shut down on leaving."""
     from distributed import Client, LocalCluster
+    from distributed.utils import silence_logging_cmgr
 
     if scheduler is not None:
-        try:
-            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise StudyError(f"--scheduler {scheduler}: cannot reach a Dask scheduler ({str(exc).splitlines()[0]})") from None
-        with client:
-            yield client
+        # The client's log lines (a result rescheduled, a reconnection given up, the tracebacks of
+        # its closing) would break the one-line messages: run_study says what was lost and why.
+        with silence_logging_cmgr(logging.CRITICAL):
+            try:
+                client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise StudyError(f"--scheduler {scheduler}: cannot reach a Dask scheduler "
+                                 f"({str(exc).splitlines()[0]})") from None
+            with client:
+                check_workers(client, scheduler)
+                yield client
         return
     # The scheduler serves its health and metrics routes over HTTP even without a dashboard, by
     # default on port 8787: on 127.0.0.1 and a free port instead, so that two studies never clash.
@@ -105,10 +124,63 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         yield client
 
 
+def _ready() -> bool:
+    """Run on each worker by ``check_workers``: unpickling it there imports this module, and so
+    ``tasks`` and every module a task needs."""
+    return True
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else ""
+
+
+def check_workers(client, scheduler: str) -> None:
+    """Wait up to ``WORKER_TIMEOUT_S`` for a worker on ``scheduler``, then ask every worker there
+    to import ``hop_sim`` and the modules a task needs; ``StudyError`` naming the first that
+    cannot. A worker that joins later and cannot run a task ends when it is given one (Dask
+    closes it), and the scheduler gives the task to another."""
+    import importlib.util
+
+    if not client.scheduler_info(n_workers=1)["workers"]:
+        print(f"no worker on {scheduler} yet: waiting up to {WORKER_TIMEOUT_S:g} s for one", file=sys.stderr)
+    try:
+        client.wait_for_workers(1, timeout=WORKER_TIMEOUT_S)
+    except TimeoutError:
+        raise StudyError(f"--scheduler {scheduler}: no worker joined the scheduler in {WORKER_TIMEOUT_S:g} s; "
+                         f"start some (dask worker {scheduler}) in the environment of hop_sim") from None
+    # find_spec imports hop_sim and hop_sim.study alone (their own ModuleNotFoundError where they
+    # are missing); _ready needs every module of a task (numpy, numba, scipy, ...), reported as
+    # the text of the error.
+    for probe, args in ((importlib.util.find_spec, ("hop_sim.study.tasks",)), (_ready, ())):
+        replies = client.run(probe, *args, on_error="return")
+        bad = sorted((address, reply) for address, reply in replies.items() if isinstance(reply, BaseException))
+        if bad:
+            address, exc = bad[0]
+            reason = _first_line(exc) if type(exc) is Exception else f"{type(exc).__name__}: {_first_line(exc)}"
+            raise StudyError(f"--scheduler {scheduler}: worker {address} cannot import hop_sim ({reason}); start "
+                             "the workers in the environment of hop_sim (e.g. after source ros2_ws/install/setup.bash)")
+
+
+def lost_reason(exc: BaseException) -> str:
+    """Why a task's future gave no rows: ``exc``, what ``Future.result`` raised, in a phrase."""
+    from distributed import KilledWorker
+
+    if isinstance(exc, KilledWorker):
+        return (f"its worker died each of the {exc.allowed_failures + 1} times it ran "
+                f"(Dask's distributed.scheduler.allowed-failures = {exc.allowed_failures})")
+    if isinstance(exc, concurrent.futures.CancelledError):
+        if getattr(exc, "reason", None) == "scheduler-connection-lost":
+            return "cancelled: the connection to the scheduler was lost"
+        return "cancelled on the scheduler"
+    return f"{type(exc).__name__}: {_first_line(exc)}" if _first_line(exc) else type(exc).__name__
+
+
 @dataclass
 class Outcome:
     """What ``run_study`` did: runs in the study, already finished before, finished now, failed
-    (rows with ok = 0, this time), lost (no row: the worker died), and wall time."""
+    (rows with ok = 0, this time), lost (no row: the task was given up, see the module
+    docstring), each lost run with its reason, and wall time."""
 
     total: int
     skipped: int
@@ -116,10 +188,26 @@ class Outcome:
     failed: int = 0
     lost: int = 0
     wall_time_s: float = 0.0
+    lost_runs: list[tuple[Run, str]] = field(default_factory=list)
 
     @property
     def takeoffs_per_s(self) -> float:
         return self.finished / self.wall_time_s if self.wall_time_s > 0 else 0.0
+
+    def lost_summary(self) -> str:
+        """One line: how many runs were lost, the first with its reason, the others' reasons."""
+        if not self.lost_runs:
+            return "no run lost"
+        first, reason = self.lost_runs[0]
+        n = len(self.lost_runs)
+        text = (f"{n} run{'s' * (n > 1)} lost, no row stored: run {first.id} (part {first.part}, "
+                f"index {first.index}): {reason}")
+        others = Counter(r for _, r in self.lost_runs[1:])
+        if set(others) == {reason}:
+            text += f" (and {n - 1} more, the same)"
+        elif others:
+            text += f" (and {n - 1} more: " + "; ".join(f"{count} {r}" for r, count in others.most_common()) + ")"
+        return text + f"; the same command runs {'them' if n > 1 else 'it'} again"
 
 
 def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, scheduler: str | None = None,
@@ -148,15 +236,19 @@ def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, sc
                     runs = by_key[future.key]
                     try:
                         rows = future.result()
-                    except Exception:  # noqa: BLE001 - a dead worker loses this task, not the study
+                    except Exception as exc:  # noqa: BLE001 - a task given up loses its runs, not the study
+                        reason = lost_reason(exc)
                         outcome.lost += len(runs)
+                        outcome.lost_runs += [(run, reason) for run in runs]
                         for _ in runs:
-                            bar.update(False)
+                            bar.update(False, lost=True)
                         continue
                     for run, row in zip(runs, rows):
                         store.add(study.name, run, row)
                         outcome.finished += 1
                         outcome.failed += not row["ok"]
                         bar.update(bool(row["ok"]))
+    order = {run.id: i for i, run in enumerate(study.runs)}
+    outcome.lost_runs.sort(key=lambda lost: order[lost[0].id])
     outcome.wall_time_s = time.monotonic() - started
     return outcome
