@@ -97,6 +97,7 @@ import bisect
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.integrate import DOP853
@@ -157,6 +158,41 @@ def _rotation_about(rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
                      [k * x * z - s * y, k * y * z + s * x, c + k * z * z]])
 
 
+@nb.njit(cache=True, nogil=True)
+def _turned(rot, x, y, z):
+    """``rot @ exp([(x, y, z)]x)`` (3, 3): ``_rotation_about``'s matrix, applied on the right."""
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle == 0.0:
+        return rot.copy()
+    x, y, z = x / angle, y / angle, z / angle
+    c, s = math.cos(angle), math.sin(angle)
+    k = 1.0 - c
+    turn = np.empty((3, 3))
+    turn[0, 0], turn[0, 1], turn[0, 2] = c + k * x * x, k * x * y - s * z, k * x * z + s * y
+    turn[1, 0], turn[1, 1], turn[1, 2] = k * x * y + s * z, c + k * y * y, k * y * z - s * x
+    turn[2, 0], turn[2, 1], turn[2, 2] = k * x * z - s * y, k * y * z + s * x, c + k * z * z
+    out = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = rot[i, 0] * turn[0, j] + rot[i, 1] * turn[1, j] + rot[i, 2] * turn[2, j]
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _flight_vertices(tau, rot0, spin, nutation, r0, v0, g, hull):
+    """``FreeFlight.vertices`` (compiled: the touchdown search places the hull at every
+    evaluation of the gap): ``hull @ R(tau).T + r(tau)``, ``R(tau) = rot0 exp(tau [spin]x)
+    exp(-tau [nutation]x)``, ``r(tau) = r0 + v0 tau + g tau^2 / 2``."""
+    rot = _turned(_turned(rot0, tau * spin[0], tau * spin[1], tau * spin[2]),
+                  -tau * nutation[0], -tau * nutation[1], -tau * nutation[2])
+    out = np.empty(hull.shape)
+    for a in range(3):
+        com = r0[a] + v0[a] * tau + 0.5 * g[a] * tau * tau
+        for i in range(hull.shape[0]):
+            out[i, a] = hull[i, 0] * rot[a, 0] + hull[i, 1] * rot[a, 1] + hull[i, 2] * rot[a, 2] + com
+    return out
+
+
 def _torque_free(q0: NDArray[np.float64], w0: NDArray[np.float64], n: NDArray[np.float64],
                  tau: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The torque-free rotation ``tau`` seconds from ``(q0, w0)``: the inertial attitude
@@ -193,6 +229,15 @@ class FreeFlight:
     y0: NDArray[np.float64]
     gravity_m_s2: NDArray[np.float64]
     nutation_rad_s: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        # What the event search asks for at every piece, taken once: the start attitude as a
+        # matrix, the rates it turns with, and the parabola's coefficients as floats.
+        w0, n = self.y0[10:13], self.nutation_rad_s
+        object.__setattr__(self, "_rot0", rotation_matrix(self.y0[6:10]))
+        object.__setattr__(self, "_spin", np.ascontiguousarray(w0 + n))
+        object.__setattr__(self, "_parabola", (*self.y0[0:6].tolist(), *self.gravity_m_s2.tolist()))
+        object.__setattr__(self, "_body_rate", float(np.linalg.norm(w0)))
 
     @classmethod
     def start(cls, t0_s: float, y0: ArrayLike, model: RoverModel, gravity: GravityModel,
@@ -245,22 +290,24 @@ class FreeFlight:
         form ``R0 exp(tau [w0 + n]x) exp(-tau [n]x)``: a tenth of the cost of the quaternion
         route of ``state`` for one time, and the same solution.
         """
-        w0, n = self.y0[10:13], self.nutation_rad_s
-        rot = rotation_matrix(self.y0[6:10]) @ _rotation_about(tau * (w0 + n)) @ _rotation_about(-tau * n)
-        return hull_vertices @ rot.T + self.com(tau)
+        return _flight_vertices(float(tau), self._rot0, self._spin, self.nutation_rad_s, self.y0[0:3], self.y0[3:6],
+                                self.gravity_m_s2, np.ascontiguousarray(hull_vertices, dtype=float))
 
     # --- bounds on the motion ----------------------------------------------------------------
     @property
     def body_rate_rad_s(self) -> float:
         """``|w|``, constant in flight (w only turns about n)."""
-        return float(np.linalg.norm(self.y0[10:13]))
+        return self._body_rate
+
+    def _speed(self, tau: float) -> float:
+        _, _, _, vx, vy, vz, gx, gy, gz = self._parabola
+        vx, vy, vz = vx + gx * tau, vy + gy * tau, vz + gz * tau
+        return math.sqrt(vx * vx + vy * vy + vz * vz)
 
     def point_speed_bound(self, tau_a: float, tau_b: float, radius_m: float) -> float:
         """Upper bound (m/s) of the speed of any point within ``radius_m`` of the centre of mass
         over ``[tau_a, tau_b]``: ``|v|`` is convex along a parabola, so its ends bound it."""
-        v0, g = self.y0[3:6], self.gravity_m_s2
-        speed = max(float(np.linalg.norm(v0 + g * tau_a)), float(np.linalg.norm(v0 + g * tau_b)))
-        return speed + self.body_rate_rad_s * radius_m
+        return max(self._speed(tau_a), self._speed(tau_b)) + self._body_rate * radius_m
 
     def point_accel_bound(self, radius_m: float) -> float:
         """Upper bound (m/s^2) of the acceleration of any point within ``radius_m`` of the
@@ -271,11 +318,21 @@ class FreeFlight:
 
     def lowest_com_height(self, tau_a: float, tau_b: float) -> float:
         """Lowest centre-of-mass z (m) over ``[tau_a, tau_b]``: a quadratic's minimum."""
-        z0, vz, gz = self.y0[2], self.y0[5], self.gravity_m_s2[2]
-        candidates = [tau_a, tau_b]
+        z0, vz, gz = self._parabola[2], self._parabola[5], self._parabola[8]
+        lowest = min(z0 + vz * tau_a + 0.5 * gz * tau_a * tau_a, z0 + vz * tau_b + 0.5 * gz * tau_b * tau_b)
         if gz > 0.0 and tau_a < -vz / gz < tau_b:
-            candidates.append(-vz / gz)
-        return min(z0 + vz * s + 0.5 * gz * s * s for s in candidates)
+            s = -vz / gz
+            lowest = min(lowest, z0 + vz * s + 0.5 * gz * s * s)
+        return lowest
+
+    def highest_com_height(self, tau_a: float, tau_b: float) -> float:
+        """Highest centre-of-mass z (m) over ``[tau_a, tau_b]``: a quadratic's maximum."""
+        z0, vz, gz = self._parabola[2], self._parabola[5], self._parabola[8]
+        highest = max(z0 + vz * tau_a + 0.5 * gz * tau_a * tau_a, z0 + vz * tau_b + 0.5 * gz * tau_b * tau_b)
+        if gz < 0.0 and tau_a < -vz / gz < tau_b:
+            s = -vz / gz
+            highest = max(highest, z0 + vz * s + 0.5 * gz * s * s)
+        return highest
 
     def horizontal_accel_bound(self) -> float:
         """Upper bound (m/s^2) of the centre of mass' horizontal acceleration: ``|g_xy|``."""
@@ -490,6 +547,13 @@ class PointMassFlight:
         width = tau_b - tau_a
         return (min(float(self._com6(tau_a)[2]), float(self._com6(tau_b)[2]))
                 - max(a_z, 0.0) * width * width / 8.0)
+
+    def highest_com_height(self, tau_a: float, tau_b: float) -> float:
+        """An upper bound of the centre of mass' z (m) over ``[tau_a, tau_b]``: the higher end's,
+        plus ``A (b - a)^2 / 8``."""
+        _, a_max, _, _ = self._bounds()
+        width = tau_b - tau_a
+        return max(float(self._com6(tau_a)[2]), float(self._com6(tau_b)[2])) + a_max * width * width / 8.0
 
     def horizontal_accel_bound(self) -> float:
         """Upper bound (m/s^2) of the centre of mass' horizontal acceleration."""

@@ -2,8 +2,10 @@
 clearance, and the samples of its time series.
 
 Touchdown is the first time the terrain's signed gap of the placed hull turns negative
-(``first_contact``). It is located without stepping through the flight, by bisection of the
-flight interval into pieces that are either *cleared* or *bracket* the first sign change:
+(``first_contact``). It is located without stepping through the flight, by splitting the
+flight interval into pieces that are either *cleared* or *bracket* the first sign change
+(a piece that is neither is split in two: halved, or cut nearer its start where the gap's
+trend says the bounds below will clear the part before the cut, ``_cut``):
 
 - a piece is cleared without looking at the terrain's gap when no hull point can reach the
   terrain over it: the centre of mass' lowest height on the piece, minus the hull radius,
@@ -18,7 +20,7 @@ flight interval into pieces that are either *cleared* or *bracket* the first sig
   ``A = |g| + rho (|w|^2 + |n x w|)`` (gravity, centripetal and nutation accelerations), so
   it also stays above ``min(gap(a), gap(b)) - A (b - a)^2 / 8``: the bound that keeps near
   misses cheap. The piece is cleared when its bound is above ``-CONTACT_TOL_M``; else it is
-  halved.
+  split.
 - the first piece, left to right, whose right end has a negative gap and that is short
   enough for no dip inside it to exceed ``CONTACT_TOL_M`` brackets the touchdown;
   ``brentq`` finds it.
@@ -72,6 +74,9 @@ MAX_GAP_EVALUATIONS = 2_000
 
 # A piece shorter than this many ulps of its end time cannot be split further.
 _ULPS = 4.0
+# The part of a piece's expected clear stretch that ``_cut`` splits off (a margin for the
+# gap's departure from its chord).
+_AHEAD = 0.9
 
 
 class FlightStartsInContact(FlightUnresolved):
@@ -138,6 +143,70 @@ def clearance_time(flight: FreeFlight | PointMassFlight, terrain: Terrain, radiu
     return None
 
 
+def _cut(a: float, b: float, g_a: float, g_b: float, trend: float, speed: float, accel: float, tol_m: float) -> float:
+    """Where ``first_contact`` splits a piece ``[a, b]`` it could not clear: its middle, or
+    nearer ``a`` where the left part is expected to clear, which saves the halvings down to
+    it. A gap that rises at ``slope`` from ``a`` clears ``[a, a + d]`` by the rate bound for
+    ``d < 2 (g_a + tol) / (speed - slope)`` (``speed``: the hull's fastest point's at ``a``)
+    and, over flat ground, by the curvature bound for ``d < sqrt(8 (g_a + tol) / accel)``.
+    ``slope`` is ``trend``, the chord's slope of the piece cleared just before, if there is
+    one (a long piece's chord says little of how the gap goes on from ``a``), else the
+    piece's chord's."""
+    mid = 0.5 * (a + b)
+    slope = trend if math.isfinite(trend) else (g_b - g_a) / (b - a)
+    ahead = 2.0 * (g_a + tol_m) / (speed - slope) if speed > slope else math.inf
+    if math.isfinite(accel) and accel > 0.0:
+        ahead = max(ahead, math.sqrt(8.0 * (g_a + tol_m) / accel))
+    cut = a + _AHEAD * ahead
+    return cut if a < cut < mid else mid
+
+
+class _Search:
+    """What ``first_contact`` asks of a flight over a terrain, each answer kept by its time:
+    the gap at ``tau`` (counted against ``MAX_GAP_EVALUATIONS``) and the terrain's reach over a
+    piece."""
+
+    def __init__(self, flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_vertices: NDArray[np.float64],
+                 radius_m: float) -> None:
+        self.flight, self.terrain, self.hull, self.radius = flight, terrain, hull_vertices, radius_m
+        self.horizontal_g = flight.horizontal_accel_bound()
+        self.gaps: dict[float, float] = {}
+        # The centre of mass' horizontal position at the pieces' ends (each end is shared by two pieces).
+        self.spots: dict[float, tuple[float, float]] = {}
+
+    def gap(self, tau: float) -> float:
+        gaps = self.gaps
+        if tau not in gaps:
+            if len(gaps) >= MAX_GAP_EVALUATIONS:
+                t0 = self.flight.t0_s
+                raise FlightGrazes(f"flight from t = {t0:.9g} s: no touchdown or clearance decided in "
+                                   f"{MAX_GAP_EVALUATIONS} gap evaluations, by t = {t0 + tau:.9g} s")
+            gaps[tau] = float(self.terrain.gap(self.flight.vertices(tau, self.hull)))
+        return gaps[tau]
+
+    def _spot(self, tau: float) -> tuple[float, float]:
+        xy = self.spots.get(tau)
+        if xy is None:
+            r = self.flight.com(tau)
+            xy = self.spots[tau] = (float(r[0]), float(r[1]))
+        return xy
+
+    def _top_near(self, a: float, b: float) -> float:
+        (xa, ya), (xb, yb) = self._spot(a), self._spot(b)
+        # The centre of mass' horizontal path over [a, b] stays within half its chord, plus
+        # the horizontal gravity's sag, of the chord's middle.
+        reach = self.radius + 0.5 * math.hypot(xb - xa, yb - ya) + self.horizontal_g * (b - a) ** 2 / 8.0
+        return self.terrain.top_height_near(0.5 * (xa + xb), 0.5 * (ya + yb), reach)
+
+    def out_of_reach(self, a: float, b: float) -> bool:
+        """Whether no hull point can reach the terrain over ``[a, b]``."""
+        return self.flight.lowest_com_height(a, b) - self.radius > self._top_near(a, b)
+
+    def may_leave_reach(self, a: float, b: float) -> bool:
+        """Whether the hull may be out of the terrain's reach somewhere in ``[a, b]``."""
+        return self.flight.highest_com_height(a, b) - self.radius > self._top_near(a, b)
+
+
 def first_contact(flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_vertices: NDArray[np.float64], t_end: float,
                   tol_m: float = CONTACT_TOL_M) -> float | None:
     """The first time in ``(t0, t_end]`` the terrain's gap of the flying hull turns negative
@@ -157,32 +226,17 @@ def first_contact(flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_v
     # Only the ground's gap (the lowest vertex height) is known to be a minimum of smooth
     # functions; for other terrains the curvature bound does not hold.
     accel = flight.point_accel_bound(radius) if terrain.is_flat else math.inf
-    horizontal_g = flight.horizontal_accel_bound()
-    gaps: dict[float, float] = {}
-
-    def gap(tau: float) -> float:
-        if tau not in gaps:
-            if len(gaps) >= MAX_GAP_EVALUATIONS:
-                raise FlightGrazes(f"flight from t = {flight.t0_s:.9g} s: no touchdown or clearance decided in "
-                                   f"{MAX_GAP_EVALUATIONS} gap evaluations, by t = {flight.t0_s + tau:.9g} s")
-            gaps[tau] = float(terrain.gap(flight.vertices(tau, hull_vertices)))
-        return gaps[tau]
-
-    def out_of_reach(a: float, b: float) -> bool:
-        start, end = flight.com(a)[0:2], flight.com(b)[0:2]
-        mid = 0.5 * (start + end)
-        # The centre of mass' horizontal path over [a, b] stays within half its chord, plus
-        # the horizontal gravity's sag, of the chord's middle.
-        reach = radius + 0.5 * math.hypot(*(end - start)) + horizontal_g * (b - a) ** 2 / 8.0
-        return flight.lowest_com_height(a, b) - radius > terrain.top_height_near(mid[0], mid[1], reach)
-
+    search = _Search(flight, terrain, hull_vertices, radius)
+    gap = search.gap
     if tau_end <= 0.0:
         return None
     # Pieces still to examine, the leftmost last; everything left of the piece on top is clear.
     pieces = [(0.0, tau_end)]
+    trend = math.inf
     while pieces:
         a, b = pieces.pop()
-        if out_of_reach(a, b):
+        if search.out_of_reach(a, b):
+            trend = math.inf
             continue
         # A flight starts where a contact ends, at a gap of zero up to the event's rounding.
         g_a, g_b = max(gap(a), 0.0), gap(b)
@@ -191,10 +245,11 @@ def first_contact(flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_v
         sag = accel * width * width / 8.0 if math.isfinite(accel) else math.inf
         # Deepest the gap can dip below its ends' values inside the piece, by either bound.
         unseen = min(0.5 * speed * width, sag)
-        indivisible = width <= _ULPS * np.spacing(max(abs(b), 1.0))
+        indivisible = width <= _ULPS * math.ulp(max(abs(b), 1.0))
         if g_b >= 0.0:
             lowest = max(0.5 * (g_a + g_b - speed * width), min(g_a, g_b) - sag)
             if lowest > -tol_m or indivisible:
+                trend = (g_b - g_a) / width
                 continue
         elif unseen <= tol_m or indivisible:
             if gap(a) <= 0.0:
@@ -202,8 +257,11 @@ def first_contact(flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_v
                     f"flight from t = {flight.t0_s:.9g} s: gap {gap(a):.3g} m at t = {flight.t0_s + a:.9g} s "
                     f"and {g_b:.3g} m at t = {flight.t0_s + b:.9g} s, no positive gap before")
             return flight.t0_s + brentq(gap, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps)
-        mid = 0.5 * (a + b)
-        pieces += [(mid, b), (a, mid)]
+        # Halved where the hull may leave the terrain's reach within the piece: parts of the
+        # halves may then be cleared whole (out_of_reach), which cutting near `a` would lose.
+        cut = (0.5 * (a + b) if search.may_leave_reach(a, b)
+               else _cut(a, b, g_a, g_b, trend, flight.point_speed_bound(a, a, radius), accel, tol_m))
+        pieces += [(cut, b), (a, cut)]
     if isinstance(flight, PointMassFlight) and not flight.bound:
         raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: the centre of mass escapes, no touchdown "
                                f"by t = {flight.t0_s + tau_end:.9g} s")
