@@ -125,6 +125,13 @@ class Terrain(Protocol):
         ``state`` (13,) in a frame spinning at ``spin`` (rad/s), ``hull`` in body components."""
         ...
 
+    def wrench_arguments(self, hull: ConvexPolyhedron, params: ContactParams) -> tuple:
+        """The arguments of ``contact.terrain_wrench`` after the state and the spin that
+        ``wrench`` passes it for ``hull`` (body components), for a caller that calls the kernel
+        from its own compiled code. Valid until the kernel reports rocks not built yet:
+        ``wrench`` builds them, and the arguments are asked for again."""
+        ...
+
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the overlaps of ``hull`` with the terrain bodies."""
         ...
@@ -143,10 +150,14 @@ class Terrain(Protocol):
         ...
 
 
+def _wrench_arguments(hull: ConvexPolyhedron, field: tuple, pack: tuple, params: ContactParams) -> tuple:
+    return (*hull.arrays, GROUND_SLIVER_TOL, *field, *pack, params.c_l, params.damping_n_s_m3, params.damping_depth_m,
+            params.friction_mu, params.v_eps_m_s)
+
+
 def _wrench(hull: ConvexPolyhedron, state: NDArray[np.float64], spin: NDArray[np.float64], field: tuple,
             pack: tuple, params: ContactParams):
-    return terrain_wrench(state, spin, *hull.arrays, GROUND_SLIVER_TOL, *field, *pack, params.c_l,
-                          params.damping_n_s_m3, params.damping_depth_m, params.friction_mu, params.v_eps_m_s)
+    return terrain_wrench(state, spin, *_wrench_arguments(hull, field, pack, params))
 
 
 @dataclass(frozen=True)
@@ -175,6 +186,10 @@ class FlatTerrain:
         (``contact.terrain_wrench``)."""
         force, moment, _ = _wrench(hull, state, spin, _NO_FIELD, _NO_PACK, params)
         return force, moment
+
+    def wrench_arguments(self, hull: ConvexPolyhedron, params: ContactParams) -> tuple:
+        """The arguments of ``contact.terrain_wrench`` after the state and the spin (``Terrain``)."""
+        return _wrench_arguments(hull, _NO_FIELD, _NO_PACK, params)
 
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the part of ``hull`` below the ground: for a shallow overlap,
@@ -310,6 +325,11 @@ class RockTerrain:
             force, moment, _ = _wrench(hull, state, spin, self._field, self._packed(missing), params)
         return force, moment
 
+    def wrench_arguments(self, hull: ConvexPolyhedron, params: ContactParams) -> tuple:
+        """The arguments of ``contact.terrain_wrench`` after the state and the spin (``Terrain``):
+        the rocks built so far; ``wrench`` builds the ones the kernel reports missing."""
+        return _wrench_arguments(hull, self._field, self._pack, params)
+
     def contact_points(self, hull: ConvexPolyhedron) -> NDArray[np.float64]:
         """The vertices (k, 3) of the overlaps of ``hull`` with the ground and the rocks: for a
         shallow overlap, the corners of the contact patches."""
@@ -412,6 +432,10 @@ class RockTerrain:
                 bigger[:used] = a[:used]
                 grown.append(bigger)
             store = self._pack_store = grown
+            # New per-rock arrays too: a pack handed out before (``wrench_arguments``) keeps
+            # telling the rocks it does not hold as not built, rather than pointing past its arrays.
+            self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf = (
+                a.copy() for a in (self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf))
         pV, p_idx, p_fstart, p_fcount, pN, pO = store
         pV[fill[0]:need[0]] = V
         p_idx[fill[1]:need[1]] = index

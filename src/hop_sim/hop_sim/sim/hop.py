@@ -1,7 +1,7 @@
 """One hop, integrated: brake, take-off, flight, touchdown, bounces, rest (SPEC §3).
 
-The equations of motion (``dynamics.rhs``; the integrator calls their compiled core,
-``dynamics.derivative``, with the contact wrench of ``terrain.wrench``) are integrated with
+The equations of motion (``dynamics.rhs``; the integrator evaluates them with the terrain's
+contact wrench in one compiled call, ``rhs.contact_derivative``) are integrated with
 SciPy's ``solve_ivp`` (LSODA by default: it switches between a stiff BDF and a non-stiff Adams
 method, which suits a hop that alternates stiff contact and free flight), with error control
 on every state component and event location at:
@@ -59,9 +59,11 @@ from hop_sim.model.geometry import ConvexPolyhedron
 from hop_sim.model.gravity import GravityModel
 from hop_sim.model.rover import RoverModel
 from hop_sim.model.terrain import Terrain
-from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, derivative, rate_in_frame, wheel_momentum
+from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, rate_in_frame
 from hop_sim.sim.flight import FlightUnresolved, FreeFlight
 from hop_sim.sim.flight_events import apex_time, clearance_time, first_contact, sample_times
+from hop_sim.sim.rhs import Evaluations as _Evaluations
+from hop_sim.sim.rhs import Interrupted, right_hand_side
 from hop_sim.sim.validity import escape_speed, rest_problem, speed_bound, takeoff_problem, touchdown_problem
 
 _ATOL = np.array([1e-13] * 3 + [1e-11] * 3 + [1e-12] * 4 + [1e-11] * 3)
@@ -204,23 +206,6 @@ def takeoff_angle(velocity: NDArray[np.float64], up: NDArray[np.float64]) -> flo
     return math.atan2(vertical, horizontal)
 
 
-class Interrupted(Exception):
-    """A run's ``interrupted`` callback answered true: the segment being integrated was dropped."""
-
-
-class _Evaluations:
-    """Right-hand-side evaluations of one integration (a ``run``, ``settle`` or ``trajectory``),
-    held to ``integrator.max_rhs_evaluations``; ``run`` reports them in its ``HopResult``.
-    ``interrupted`` (or ``None``) is asked every ``CHECK_EVERY`` evaluations."""
-
-    CHECK_EVERY = 32
-    __slots__ = ("count", "interrupted")
-
-    def __init__(self, interrupted: Callable[[], bool] | None = None) -> None:
-        self.count = 0
-        self.interrupted = interrupted
-
-
 @dataclass
 class _Progress:
     """A run between two segments: where the rover is, the states so far and what the hop
@@ -292,31 +277,11 @@ class HopSimulation:
         return self.terrain.gap(self.model.hull_vertices @ rot.T + y[0:3])
 
     def _fun(self, brake: BrakeLaw | None, evaluations: _Evaluations, t_ref: float = 0.0):
-        """The integrator's right-hand side ``fun(t, y)``: ``dynamics.rhs`` with the contact
-        wrench of ``terrain.wrench``, for wheels in one smooth piece of the brake law (a
-        ``BrakePhase`` or ``None``), whose momentum is linear in time: taken at ``t_ref`` with
-        its rate. Each call counts in ``evaluations``."""
-        model, gravity, terrain, contact, hull = self.model, self.gravity, self.terrain, self.contact, self.hull
-        mass, inertia, inertia_inv = model.mass_kg, model.inertia, model.inertia_inv
-        spin, center = gravity.spin_rad_s, gravity.center_m
-        h_ref, h_rate = wheel_momentum(t_ref, model, brake)
-        budget = self.integrator.max_rhs_evaluations
-
-        def fun(t, y):
-            evaluations.count += 1
-            if (evaluations.interrupted is not None and evaluations.count % _Evaluations.CHECK_EVERY == 0
-                    and evaluations.interrupted()):
-                raise Interrupted(f"interrupted at t = {t:.6g} s")
-            if evaluations.count > budget:
-                raise SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
-                                      f"right-hand-side evaluations by t = {t:.6g} s (stalled)")
-            force, moment = terrain.wrench(hull, y, contact, spin)
-            dy = derivative(y, mass, inertia, inertia_inv, gravity.acceleration(y[0:3]), spin, center, force, moment,
-                            h_ref + (t - t_ref) * h_rate, h_rate)
-            if not np.isfinite(dy).all():
-                raise SimulationError(f"non-finite state derivative at t = {t:.6g} s (diverged)")
-            return dy
-        return fun
+        """The integrator's right-hand side ``fun(t, y)`` (``rhs.right_hand_side``) for wheels
+        in one smooth piece of the brake law (a ``BrakePhase`` or ``None``), taken at ``t_ref``
+        with its rate. Each call counts in ``evaluations``."""
+        return right_hand_side(self.model, self.gravity, self.terrain, self.contact, self.hull, brake, evaluations,
+                               self.integrator.max_rhs_evaluations, t_ref)
 
     def trajectory(self, y0: NDArray[np.float64], t_end: float, brake: BrakeCommand | None = None,
                    t0: float = 0.0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
