@@ -1,13 +1,16 @@
 """Studies on a Dask cluster started apart from the study (SPEC §5): a ``dask scheduler`` and
 ``dask worker`` processes of their own (nanny + one single-thread worker each, on 127.0.0.1, no
-dashboard), and ``hop study --scheduler`` as a user runs it.
+dashboard), and ``hop study --scheduler`` as a user runs it: the same rows as the local pool, a
+rock field built once per worker, a worker SIGKILLed mid-run, a task that kills every worker it
+runs on, a worker that cannot import hop_sim, a scheduler without workers, a scheduler
+SIGKILLed mid-run.
 
-The workers preload ``worker_preload.py``: it logs every rock field a worker builds and makes
-the runs of a ``worker_killer`` part end their worker, so that a test sees from outside how
-often a worker built a terrain and what a task that kills every worker it runs on leaves.
-The scheduler allows one worker death per task (``distributed.scheduler.allowed-failures``
-= 1) so that such a task is given up after two deaths, not four. Every process writes its
-output to a file of the module's temporary folder; the failing assertions show their tails.
+The module's workers preload ``worker_preload.py``: it logs every rock field a worker builds
+and makes the runs of a ``worker_killer`` part end their worker, so that a test sees from
+outside how often a worker built a terrain and what a task that kills its workers leaves. The
+scheduler allows one worker death per task (``distributed.scheduler.allowed-failures`` = 1),
+so that such a task is given up after two deaths, not four. Every process writes its output to
+a file of a temporary folder; the failing assertions show their tails.
 """
 
 import json
@@ -174,11 +177,11 @@ def _finish(proc: subprocess.Popen, cluster: Cluster) -> tuple[int, str, str]:
     return proc.returncode, out, err
 
 
-def _count(db: pathlib.Path) -> int:
-    """Rows in ``db`` so far, read-only (0 before the table exists)."""
+def _count(db: pathlib.Path, what: str = "*") -> int:
+    """``count(what)`` of the rows in ``db`` so far, read-only (0 before the table exists)."""
     try:
         with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5.0) as con:
-            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
+            return con.execute(f"SELECT count({what}) FROM runs").fetchone()[0]
     except sqlite3.OperationalError:
         return 0
 
@@ -257,8 +260,8 @@ def test_a_worker_killed_mid_run_loses_no_run_and_repeats_none(cluster, client, 
     path, out = _study(tmp_path, "kill", mus=15, yaws=4), tmp_path / "out"
     proc = _hop(str(path), "--out", str(out), "--scheduler", cluster.address, "--json")
     deadline = time.monotonic() + START_S
-    while _count(out / store.DATABASE) < 10:
-        assert proc.poll() is None and time.monotonic() < deadline, f"no rows\n{proc.stderr.read()}\n{cluster.logs()}"
+    while _count(out / store.DATABASE, "DISTINCT worker") < 2 or _count(out / store.DATABASE) < 10:
+        assert proc.poll() is None and time.monotonic() < deadline, f"no rows (exit {proc.poll()})\n{cluster.logs()}"
         time.sleep(0.02)
     # Frozen first, so that what the scheduler says the worker holds cannot finish there.
     nannies, pids = client.run(os.getppid), client.run(os.getpid)
