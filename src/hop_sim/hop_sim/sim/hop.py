@@ -62,6 +62,7 @@ from hop_sim.model.terrain import Terrain
 from hop_sim.sim.dynamics import STATE_SIZE, BrakeLaw, rate_in_frame
 from hop_sim.sim.flight import FlightUnresolved, FreeFlight
 from hop_sim.sim.flight_events import apex_time, clearance_time, first_contact, sample_times
+from hop_sim.sim.integrate import integrate
 from hop_sim.sim.rhs import Evaluations as _Evaluations
 from hop_sim.sim.rhs import Interrupted, right_hand_side
 from hop_sim.sim.validity import escape_speed, rest_problem, speed_bound, takeoff_problem, touchdown_problem
@@ -367,29 +368,27 @@ class HopSimulation:
         try:
             segment = None if flight is None else self._fly(flight, segment_end, watching_apex)
             if segment is None:
-                segment = self._integrate(run, piece, segment_end, active, watching_apex, evaluations)
+                segment = self._integrate(run, piece, segment_end, active, evaluations)
         except (SimulationError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
             run.result.error = f"integration failed at t = {t:.6g} s: {exc}"
             return None
         return segment
 
     def _integrate(self, run: _Progress, piece: BrakeLaw | None, segment_end: float, events: list,
-                   watching_apex: bool, evaluations: _Evaluations) -> _Segment | None:
-        """``solve_ivp`` from ``run.t`` to ``segment_end`` or the first of ``events``; ``None``
-        when it fails, with ``run.result.error`` set."""
+                   evaluations: _Evaluations) -> _Segment | None:
+        """``run.t`` to ``segment_end`` or the first of ``events`` (``integrate.integrate``, which
+        steps as ``solve_ivp``); ``None`` when it fails, with ``run.result.error`` set."""
         settings = self.integrator
         t = run.t
-        sol = solve_ivp(self._fun(piece, evaluations, t), (t, segment_end), run.y, method=settings.method,
-                        rtol=settings.rtol, atol=_ATOL * settings.atol_scale,
-                        events=[_exact_at_start(event, t, run.y) for event in events], max_step=settings.max_step_s)
-        if sol.status == -1 or not np.all(np.isfinite(sol.y)):
-            run.result.error = f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}"
+        stretch = integrate(self._fun(piece, evaluations, t), t, segment_end, run.y, settings.method, settings.rtol,
+                            _ATOL * settings.atol_scale, settings.max_step_s,
+                            [_exact_at_start(event, t, run.y) for event in events])
+        if stretch.failed or not np.all(np.isfinite(stretch.y)):
+            run.result.error = f"integration failed at t = {stretch.t[-1]:.6g} s: {stretch.message}"
             return None
-        stopped = sol.status == 1
-        hit = ("gap" if stopped and len(sol.t_events[0]) > 0 else
-               "apex" if stopped and watching_apex and len(sol.t_events[1]) + len(sol.t_events[2]) > 0
-               else None)
-        return _Segment(sol.t, sol.y, hit)
+        # The events are the gap's, then the apex's and the clearance's (watched together).
+        hit = None if stretch.event is None else "gap" if stretch.event == 0 else "apex"
+        return _Segment(stretch.t, stretch.y, hit)
 
     def _record(self, run: _Progress, segment: _Segment, follow: str, t_brake: float) -> bool:
         """Append ``segment`` to the run and read the hop from where it stopped: a contact end
