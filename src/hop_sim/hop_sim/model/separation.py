@@ -9,6 +9,7 @@ The kernels behind ``terrain.RockTerrain``'s grid and its gap (the separating-ax
   among them;
 - ``separations``: the separating-axis values ``h_k`` for a list of rocks;
 - ``terrain_gap``: the terrain's gap (``RockTerrain.gap``), closest rocks first;
+- ``terrain_gap_sign``: a value with the gap's sign, cheaper in contact (``RockTerrain.gap_sign``);
 - ``rover_planes``: the rover hull's face planes and edge and corner directions from its
   vertices;
 - ``gram_matches``: whether vertices are a rigid motion of a known hull's.
@@ -22,7 +23,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["candidates", "gram_matches", "near_rocks", "rover_planes", "separations", "terrain_gap", "top_over"]
+__all__ = ["candidates", "gram_matches", "near_rocks", "rover_planes", "separations", "terrain_gap", "terrain_gap_sign",
+           "top_over"]
 
 _jit = nb.njit(cache=True, nogil=True)
 
@@ -320,6 +322,42 @@ def terrain_gap(V, faces, fans, edges, cap, half, cell, nx, reach, order, cell_s
                                diameters, rock_lo, rock_hi, verts, vert_start, vert_count, axes, axis_start,
                                axis_count, rock_edges, edge_start, edge_count, margin, parallel_tol, batch)
     return best
+
+
+@_jit
+def terrain_gap_sign(V, faces, fans, edges, cap, half, cell, nx, reach, order, cell_start, cell_top, rock_lo,
+                     rock_hi, centers, diameters, verts, vert_start, vert_count, axes, axis_start, axis_count,
+                     rock_edges, edge_start, edge_count, margin, parallel_tol, batch):
+    """A value with the sign of ``terrain_gap`` (negative, zero or positive exactly when it is),
+    cheaper in contact: the lowest vertex height if it is below the ground, else the first
+    negative ``h_k`` (exact below 0) of the rocks whose boxes overlap the rover's, taken by
+    their lower bound, lowest first; where none is negative, ``terrain_gap`` itself. Every
+    rock that makes the gap negative has a negative lower bound and is among them."""
+    lowest = V[:, 2].min()
+    if lowest < 0.0:
+        return lowest
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for a in range(3):
+        lo[a] = V[:, a].min()
+        hi[a] = V[:, a].max()
+    near = near_rocks(lo, hi, 0.0, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
+    if near.shape[0] > 0:
+        normals, offsets, corners = rover_planes(V, faces, fans)
+        bound = np.empty(near.shape[0])
+        for q in range(near.shape[0]):
+            bound[q] = _lower_bound(near[q], lo, hi, normals, offsets, centers, diameters, rock_lo, rock_hi)
+        for q in np.argsort(bound):
+            if bound[q] >= 0.0:
+                break
+            h = separations(near[q:q + 1], V, normals, corners, edges, verts, vert_start, vert_count, axes,
+                            axis_start, axis_count, rock_edges, edge_start, edge_count, 0.0, False, margin,
+                            parallel_tol)
+            if h[0] < 0.0:
+                return h[0]
+    return terrain_gap(V, faces, fans, edges, cap, half, cell, nx, reach, order, cell_start, cell_top, rock_lo,
+                       rock_hi, centers, diameters, verts, vert_start, vert_count, axes, axis_start, axis_count,
+                       rock_edges, edge_start, edge_count, margin, parallel_tol, batch)
 
 
 @_jit

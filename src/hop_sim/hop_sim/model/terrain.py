@@ -72,7 +72,7 @@ from hop_sim.model.overlap import overlap_vertices, rocks_elements, rocks_outlin
 from hop_sim.model.rockfield import (DEFAULT_EMBED_FRACTION, PRESETS, SHAPES, RockFieldSpec, checked_shapes,
                                     rock_sizes)
 from hop_sim.model.rockpack import PARALLEL_TOL, HullTopology, pack_rocks, prototypes
-from hop_sim.model.separation import candidates, gram_matches, near_rocks, terrain_gap, top_over
+from hop_sim.model.separation import candidates, gram_matches, near_rocks, terrain_gap, terrain_gap_sign, top_over
 
 __all__ = ["GROUND_ID", "FlatTerrain", "RockTerrain", "Terrain", "make_terrain"]
 
@@ -141,6 +141,11 @@ class Terrain(Protocol):
         continuous in the pose, negative exactly when they overlap."""
         ...
 
+    def gap_sign(self, vertices: NDArray[np.float64]) -> float:
+        """A value with the sign of ``gap(vertices)`` (negative, zero or positive exactly when
+        it is), for the integrator's test at every step: cheaper where the sign is plain."""
+        ...
+
     def surface_height(self, x_m: float, y_m: float) -> float:
         """Height of the terrain's top surface over (x, y) (m)."""
         ...
@@ -202,6 +207,10 @@ class FlatTerrain:
         convex polyhedron over a plane is one of its vertices."""
         return float(vertices[:, 2].min())
 
+    def gap_sign(self, vertices: NDArray[np.float64]) -> float:
+        """``gap`` (``Terrain``: it is as cheap as a value of its sign)."""
+        return self.gap(vertices)
+
     def surface_height(self, x_m: float, y_m: float) -> float:
         return 0.0
 
@@ -260,7 +269,7 @@ class RockTerrain:
         self._pack_store = list(_NO_PACK[:6])
         self._pack_fill = (0, 0, 0)
         self._pack = (*self._pack_store, self._pack_v0, self._pack_nv, self._pack_f0, self._pack_nf)
-        self._topologies: list[HullTopology] = []
+        self._topologies: list[tuple[HullTopology, tuple]] = []
 
     def _grid(self, centers: NDArray[np.float64], lo: NDArray[np.float64], hi: NDArray[np.float64]) -> None:
         """The grid of the contact queries, from the rocks' ``centers`` (n, 3) and bounding
@@ -355,13 +364,29 @@ class RockTerrain:
         than that out of the computation.
         """
         V = np.ascontiguousarray(vertices, dtype=float)
-        topo = self._topology(V)
-        return float(terrain_gap(V, topo.faces, topo.fans, topo.edges, self._gap_cap_m, 0.5 * self.spec.size_m,
-                                 self._cell, self._cells, self._reach, self._order, self._cell_start, self._cell_top,
-                                 self._lo, self._hi, self.centers_m, self.diameters_m, self._verts, self._vert_start,
-                                 self._vert_count, self._axes, self._axis_start, self._axis_count, self._edges,
-                                 self._edge_start, self._edge_count, self._edge_margin_m, PARALLEL_TOL,
-                                 self._GAP_BATCH))
+        return float(terrain_gap(V, *self._gap_arguments(V)))
+
+    def gap_sign(self, vertices: NDArray[np.float64]) -> float:
+        """A value with the sign of ``gap(vertices)``: negative, zero or positive exactly when
+        the gap is, and cheaper in contact (the ground or the first rock seen to overlap the
+        rover decides it: ``separation.terrain_gap_sign``)."""
+        V = np.ascontiguousarray(vertices, dtype=float)
+        return float(terrain_gap_sign(V, *self._gap_arguments(V)))
+
+    def _gap_arguments(self, V: NDArray[np.float64]) -> tuple:
+        """The arguments of ``separation.terrain_gap`` after the vertices ``V``: those of the
+        hull topology of ``V`` (found once per rover, then recognised), and the rock field's."""
+        for topo, arguments in self._topologies:
+            if topo.gram.shape[0] == len(V) and gram_matches(V, topo.gram, 1e-9):
+                return arguments
+        topo = HullTopology.of(V)
+        arguments = (topo.faces, topo.fans, topo.edges, self._gap_cap_m, 0.5 * self.spec.size_m, self._cell,
+                     self._cells, self._reach, self._order, self._cell_start, self._cell_top, self._lo, self._hi,
+                     self.centers_m, self.diameters_m, self._verts, self._vert_start, self._vert_count, self._axes,
+                     self._axis_start, self._axis_count, self._edges, self._edge_start, self._edge_count,
+                     self._edge_margin_m, PARALLEL_TOL, self._GAP_BATCH)
+        self._topologies = [(topo, arguments), *self._topologies[: self._TOPOLOGY_CACHE - 1]]
+        return arguments
 
     def surface_height(self, x_m: float, y_m: float) -> float:
         """Height of the terrain's top surface over (x, y) (m): the highest rock there, else 0."""
@@ -455,15 +480,6 @@ class RockTerrain:
         return near_rocks(np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), float(margin),
                           0.5 * self.spec.size_m, self._cell, self._cells, self._reach, self._order,
                           self._cell_start, self._lo, self._hi)
-
-    def _topology(self, V: NDArray[np.float64]) -> HullTopology:
-        """The hull topology of the rover vertices ``V`` (found once per rover, then recognised)."""
-        for topo in self._topologies:
-            if topo.gram.shape[0] == len(V) and gram_matches(V, topo.gram, 1e-9):
-                return topo
-        topo = HullTopology.of(V)
-        self._topologies = [topo, *self._topologies[: self._TOPOLOGY_CACHE - 1]]
-        return topo
 
 
 def _check_seed(seed) -> None:

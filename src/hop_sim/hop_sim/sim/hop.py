@@ -183,6 +183,9 @@ def _exact_at_start(event, t0: float, y0: NDArray[np.float64]):
     value at ``t0`` can differ in sign by rounding, and the bracket fails."""
     def at(t, y):
         return event(t0, y0) if t == t0 else event(t, y)
+    sign = getattr(event, "sign", None)
+    if sign is not None:
+        at.sign = lambda t, y: event(t0, y0) if t == t0 else sign(t, y)
     at.terminal, at.direction = getattr(event, "terminal", False), getattr(event, "direction", 0.0)
     return at
 
@@ -277,6 +280,14 @@ class HopSimulation:
         rot = rotation_matrix(y[6:10])
         return self.terrain.gap(self.model.hull_vertices @ rot.T + y[0:3])
 
+    def gap_sign(self, y: NDArray[np.float64]) -> float:
+        """A value with the sign of ``gap(y)`` (``Terrain.gap_sign``; the gap itself for a
+        terrain that has no cheaper one)."""
+        rot = rotation_matrix(y[6:10])
+        vertices = self.model.hull_vertices @ rot.T + y[0:3]
+        sign = getattr(self.terrain, "gap_sign", None)
+        return self.terrain.gap(vertices) if sign is None else sign(vertices)
+
     def _fun(self, brake: BrakeLaw | None, evaluations: _Evaluations, t_ref: float = 0.0):
         """The integrator's right-hand side ``fun(t, y)`` (``rhs.right_hand_side``) for wheels
         in one smooth piece of the brake law (a ``BrakePhase`` or ``None``), taken at ``t_ref``
@@ -327,11 +338,13 @@ class HopSimulation:
         return HopRun(self, y0, brake, t0, follow, interrupted)
 
     def _events(self):
-        """The run's event functions for ``solve_ivp``: the gap (its direction set per segment:
-        contact end or start), the apex and the clearance (both confirm a take-off)."""
+        """The run's event functions for ``integrate``: the gap (its direction set per segment:
+        contact end or start; its sign alone at the steps' ends, ``gap_sign``), the apex and
+        the clearance (both confirm a take-off)."""
         def gap_event(_t, yy):
             return self.gap(yy)
         gap_event.terminal = True
+        gap_event.sign = lambda _t, yy: self.gap_sign(yy)
 
         def apex_event(_t, yy):
             return float(yy[3:6] @ up_direction(self.gravity, yy[0:3]))
