@@ -186,9 +186,8 @@ def _cut(V, idx, start, count, N, O, onb, n, d, cap_on_body):
         mean /= n_cap
         angle = np.empty(n_cap)
         for k in range(n_cap):
-            r = out_V[cap[k]] - mean
-            angle[k] = np.arctan2(r[0] * e2[0] + r[1] * e2[1] + r[2] * e2[2],
-                                  r[0] * e1[0] + r[1] * e1[1] + r[2] * e1[2])
+            r0, r1, r2 = out_V[cap[k], 0] - mean[0], out_V[cap[k], 1] - mean[1], out_V[cap[k], 2] - mean[2]
+            angle[k] = np.arctan2(r0 * e2[0] + r1 * e2[1] + r2 * e2[2], r0 * e1[0] + r1 * e1[1] + r2 * e1[2])
         order = np.argsort(angle)
         final_idx = np.empty(slot + n_cap, np.int64)
         final_idx[:slot] = out_idx[:slot]
@@ -370,30 +369,31 @@ def _rocks(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_
 @_jit
 def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, keep):
     """``pair_elements`` on flat faces, and the cells of ``_columns``."""
-    empty = (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]), np.zeros((0, 0, 3)),
-             np.zeros(0, np.int64))
     V, idx, start, count, N, O, onb, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO,
                                                    bV, b_idx, b_start, b_count, bN, bO)
     if nf == 0:
-        return empty
+        return (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]), np.zeros((0, 0, 3)),
+                np.zeros(0, np.int64))
 
     # Step 2: the contact normal.
     area_vec = np.zeros((nf, 3))
     pushed = np.zeros(3)
     total = 0.0
     for f in range(nf):
-        p0 = V[idx[start[f]]]
-        acc = np.zeros(3)
+        p = idx[start[f]]
+        acc0 = acc1 = acc2 = 0.0
         for j in range(1, count[f] - 1):
-            q = V[idx[start[f] + j]] - p0
-            r = V[idx[start[f] + j + 1]] - p0
-            acc[0] += q[1] * r[2] - q[2] * r[1]
-            acc[1] += q[2] * r[0] - q[0] * r[2]
-            acc[2] += q[0] * r[1] - q[1] * r[0]
-        area_vec[f] = 0.5 * acc
+            a, b = idx[start[f] + j], idx[start[f] + j + 1]
+            q0, q1, q2 = V[a, 0] - V[p, 0], V[a, 1] - V[p, 1], V[a, 2] - V[p, 2]
+            r0, r1, r2 = V[b, 0] - V[p, 0], V[b, 1] - V[p, 1], V[b, 2] - V[p, 2]
+            acc0 += q1 * r2 - q2 * r1
+            acc1 += q2 * r0 - q0 * r2
+            acc2 += q0 * r1 - q1 * r0
+        area_vec[f, 0], area_vec[f, 1], area_vec[f, 2] = 0.5 * acc0, 0.5 * acc1, 0.5 * acc2
         total += np.sqrt(area_vec[f, 0] ** 2 + area_vec[f, 1] ** 2 + area_vec[f, 2] ** 2)
         if onb[f]:
-            pushed += area_vec[f]
+            for c3 in range(3):
+                pushed[c3] += area_vec[f, c3]
     size = np.sqrt(pushed[0] ** 2 + pushed[1] ** 2 + pushed[2] ** 2)
     if size > NORMAL_SUM_TOL * total:
         n = pushed / size
@@ -484,18 +484,22 @@ def _columns(V, idx, start, count, N, nf, n, keep):
             a, cx, cy = area_centroid(cell, m)
             if not a > 0.0:
                 continue
-            h_face = np.empty(2)
+            h_bottom = h_top = 0.0
             for side in range(2):
                 f = fb if side == 0 else ft
                 ref = idx[start[f]]
                 sx = N[f, 0] * e1[0] + N[f, 1] * e1[1] + N[f, 2] * e1[2]
                 sy = N[f, 0] * e2[0] + N[f, 1] * e2[1] + N[f, 2] * e2[2]
-                h_face[side] = height[ref] - (sx * (cx - flat[ref, 0]) + sy * (cy - flat[ref, 1])) / cos[f]
-            mid = 0.5 * (h_face[1] + h_face[0])
+                h = height[ref] - (sx * (cx - flat[ref, 0]) + sy * (cy - flat[ref, 1])) / cos[f]
+                if side == 0:
+                    h_bottom = h
+                else:
+                    h_top = h
+            mid = 0.5 * (h_top + h_bottom)
             for c3 in range(3):
                 centers[k, c3] = cx * e1[c3] + cy * e2[c3] + mid * n[c3]
             area[k] = a
-            depth[k] = h_face[1] - h_face[0]
+            depth[k] = h_top - h_bottom
             if keep:
                 for j in range(m):
                     for c3 in range(3):
