@@ -2,11 +2,13 @@
 
 The equations of motion (``dynamics.rhs``; the integrator evaluates them with the terrain's
 contact wrench in one compiled call, ``rhs.contact_derivative``) are integrated with
-SciPy's ``solve_ivp`` (LSODA by default: it switches between a stiff BDF and a non-stiff Adams
-method, which suits a hop that alternates stiff contact and free flight), with error control
-on every state component and event location at:
+SciPy's solvers, stepped as ``solve_ivp`` steps them (``integrate.integrate``; LSODA by default:
+it switches between a stiff BDF and a non-stiff Adams method, which suits a hop that
+alternates stiff contact and free flight), with error control on every state component and
+event location at:
 
-- contact end / start: zero crossings of the terrain's signed gap (``terrain.gap``);
+- contact end / start: zero crossings of the terrain's signed gap (``terrain.gap``; its sign
+  at the steps' ends from ``terrain.gap_sign``);
 - apex: the centre of mass stops rising along the local vertical (gravity's up direction);
 - the brake's breakpoints (start, release, lock-up), where the wheel acceleration jumps, are
   segment ends rather than events; each segment integrates one smooth piece of the law.
