@@ -214,16 +214,23 @@ def _lower_bound(r, lo, hi, normals, offsets, centers, diameters, rock_lo, rock_
 
 
 @_jit
-def candidates(V, N, O, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi, centers, diameters):
-    """The rocks (ids) the rover hull (vertices ``V``, faces ``N . x <= O``) may overlap: their
-    bounding boxes overlap the hull's (``near_rocks``) and the lower bound of ``h_k`` is negative
-    (``_lower_bound``). Every rock it overlaps is among them; the contact elements of the others
-    are empty."""
+def _bounds(V):
+    """The axis-aligned bounding box (lowest, highest corner) (3,) (3,) of the points ``V``."""
     lo = np.empty(3)
     hi = np.empty(3)
     for a in range(3):
         lo[a] = V[:, a].min()
         hi[a] = V[:, a].max()
+    return lo, hi
+
+
+@_jit
+def candidates(V, N, O, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi, centers, diameters):
+    """The rocks (ids) the rover hull (vertices ``V``, faces ``N . x <= O``) may overlap: their
+    bounding boxes overlap the hull's (``near_rocks``) and the lower bound of ``h_k`` is negative
+    (``_lower_bound``). Every rock it overlaps is among them; the contact elements of the others
+    are empty."""
+    lo, hi = _bounds(V)
     near = near_rocks(lo, hi, 0.0, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
     found = np.empty(near.shape[0], np.int64)
     n_found = 0
@@ -296,11 +303,7 @@ def terrain_gap(V, faces, fans, edges, cap, half, cell, nx, reach, order, cell_s
     rocks whose boxes overlap the rover's; only if none overlaps, the rocks within reach.
     """
     best = min(V[:, 2].min(), cap)
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for a in range(3):
-        lo[a] = V[:, a].min()
-        hi[a] = V[:, a].max()
+    lo, hi = _bounds(V)
     # In flight: no rock top within `best` below the rover anywhere near it.
     if best > 0.0 and lo[2] - top_over(lo[0] - best, hi[0] + best, lo[1] - best, hi[1] + best,
                                        half, cell, nx, cell_top) >= best:
@@ -336,11 +339,7 @@ def terrain_gap_sign(V, faces, fans, edges, cap, half, cell, nx, reach, order, c
     lowest = V[:, 2].min()
     if lowest < 0.0:
         return lowest
-    lo = np.empty(3)
-    hi = np.empty(3)
-    for a in range(3):
-        lo[a] = V[:, a].min()
-        hi[a] = V[:, a].max()
+    lo, hi = _bounds(V)
     near = near_rocks(lo, hi, 0.0, half, cell, nx, reach, order, cell_start, rock_lo, rock_hi)
     if near.shape[0] > 0:
         normals, offsets, corners = rover_planes(V, faces, fans)
