@@ -113,9 +113,11 @@ def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0
             if rest == "coulomb":
                 # The spring balance, else (or if its tilt has lifted a support) the tipped pose
                 # pressed in until the springs carry the weight.
-                for held in (static, _pressed(sim, tipped)) if static is not tipped else (_pressed(sim, tipped),):
-                    if held is not None and coulomb_balance(sim, held) is not None:
-                        return at_rest(held, sim.gravity)
+                if static is not tipped and coulomb_balance(sim, static) is not None:
+                    return static
+                pressed = _pressed(sim, tipped)
+                if pressed is not None and coulomb_balance(sim, pressed) is not None:
+                    return at_rest(pressed, sim.gravity)
             # _static_pose returns states at rest in the frame (its poses go through at_rest).
             elif static is not tipped and _held_by_friction(sim, static):
                 return static
