@@ -36,6 +36,6 @@
       clearance_m: 0.0          # placed: this far above the first terrain body under it
       rest: coulomb             # settled: coulomb (rigid contact, Coulomb friction holds it) or settle (the regularised model settles it)
     integrator:
-      method: LSODA
+      method: RK45
       rtol: 1.0e-8
       atol_scale: 1.0

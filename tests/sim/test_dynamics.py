@@ -260,7 +260,10 @@ def test_a_rover_resting_on_bennus_equator_stays_at_rest_in_the_spinning_frame(p
 
     sc = scenario.build(config.load(overrides=["gravity.model=point_mass", "gravity.body=bennu",
                                                "gravity.latitude_deg=0", f"terrain.preset={preset}",
-                                               ]))
+                                               # The stiff solver: an explicit one (RK45) at rest on the
+                                               # springs steps at its stability limit and holds the
+                                               # speed to 1e-8 m/s, not to the 4.5e-11 of the frame.
+                                               "integrator.method=LSODA"]))
     sim = sc.simulation
     y0 = sc.start_state()
     apparent = effective_acceleration(sim.gravity, y0[0:3])

@@ -215,7 +215,9 @@ def test_first_touchdown_of_the_paper_hop_is_the_integrated_one(overrides, touch
     # 6e-10 s and 1e-11 m apart at rtol 1e-10 (5.6e-6 s and 1.5e-8 m at 1e-8); the closed-form
     # path takes 608 rhs evaluations (the contacts) and 244 of the centre of mass' 6-D rhs,
     # 0.02 s, the integrated one 219,826 rhs evaluations, 4.8 s.
-    sc = scenario.build(config.load(None, overrides))
+    # The reference is LSODA's high-order Adams steps: over 500 s of flight RK45's 5th order at
+    # rtol 1e-10 leaves 2.3e-11 m/s in the touchdown velocity.
+    sc = scenario.build(config.load(None, [*overrides, "integrator.method=LSODA"]))
     s = sc.simulation
 
     def path(analytic: bool) -> HopSimulation:

@@ -27,7 +27,7 @@ def _events():
     return [down, up, either]
 
 
-@pytest.mark.parametrize("method", ["LSODA", "BDF", "Radau"])
+@pytest.mark.parametrize("method", ["LSODA", "BDF", "Radau", "RK45"])
 @pytest.mark.parametrize("start, watched, ends_at", [
     ((1.0, 0.0, 1.0), [0], 0),           # falls through y = 0
     ((0.0, 1.0, 1.0), [0, 1], 1),        # rises through 0.3 before it falls through 0

@@ -102,7 +102,7 @@ def test_tightening_the_integrator_tolerances_tenfold_changes_v_h_by_less_than_h
 
 def test_every_solver_agrees_on_the_takeoff():
     speeds = [_scenario(f"integrator.method={m}").run("takeoff").takeoff.v_h_m_s
-              for m in ("LSODA", "BDF", "Radau")]
+              for m in ("LSODA", "BDF", "Radau", "RK45")]
     assert max(speeds) - min(speeds) < 1e-4 * max(speeds)
 
 

@@ -47,8 +47,9 @@ def test_a_body_spinning_faster_than_it_holds_the_rover_is_refused(capsys):
 
 
 def test_a_takeoff_integrated_with_tolerances_too_loose_is_reported_not_returned():
-    sc = _build()
-    # As --set integrator.atol_scale=1e300 ran before it was refused: a take-off "downward".
+    sc = _build("integrator.method=LSODA")
+    # As --set integrator.atol_scale=1e300 ran with LSODA before it was refused: a take-off
+    # "downward". (RK45's relative tolerance still steers it to a take-off 5 % off.)
     object.__setattr__(sc.simulation.integrator, "atol_scale", 1e300)
     result = sc.run("takeoff")
     assert not result.ok and result.takeoff is not None

@@ -68,7 +68,7 @@ DEFAULTS: dict[str, Any] = {
     "start.placement": "settled",          # settled (at rest on what holds it) or placed (level, lowered)
     "start.clearance_m": 0.0,              # placed: this far above the first terrain body under it
     "start.rest": "coulomb",               # settled: coulomb (Coulomb friction holds it) or settle (the model settles it)
-    "integrator.method": "LSODA",
+    "integrator.method": "RK45",
     "integrator.rtol": 1.0e-8,
     "integrator.atol_scale": 1.0,          # multiplies every absolute tolerance
     "integrator.max_step_s": 0.0,          # 0: unlimited
@@ -124,7 +124,7 @@ KEYS: dict[str, tuple[str, tuple[float, float] | None]] = {
     "start.clearance_m": ("placed: height above the first terrain body under it (m), >= 0", _POSITIVE),
     "start.rest": ("settled: what holds the rover where it tipped: coulomb (rigid contact, Coulomb friction) "
                    "or settle (the regularised model settles it)", _ANY),
-    "integrator.method": ("stiff solver of solve_ivp: LSODA, BDF or Radau", _ANY),
+    "integrator.method": ("RK45 (Dormand-Prince, compiled steps), or SciPy's LSODA, BDF or Radau", _ANY),
     "integrator.rtol": ("relative tolerance of the integrator, in [1e-14, 1e-3]", (1e-14, 1e-3)),
     "integrator.atol_scale": ("factor on every absolute tolerance, in (0, 1e4]", (0.0, 1e4)),
     "integrator.max_step_s": ("largest integrator step (s); 0 unlimited", _POSITIVE),

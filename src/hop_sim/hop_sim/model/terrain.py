@@ -146,6 +146,12 @@ class Terrain(Protocol):
         it is), for the integrator's test at every step: cheaper where the sign is plain."""
         ...
 
+    def gap_sign_arguments(self, vertices: NDArray[np.float64]) -> tuple:
+        """The arguments after the vertices with which compiled code evaluates ``gap_sign``
+        for the rover whose hull ``vertices`` (n, 3) are, at any pose (``dopri``): none for
+        flat ground, ``separation.terrain_gap_sign``'s for a rock field."""
+        ...
+
     def surface_height(self, x_m: float, y_m: float) -> float:
         """Height of the terrain's top surface over (x, y) (m)."""
         ...
@@ -210,6 +216,10 @@ class FlatTerrain:
     def gap_sign(self, vertices: NDArray[np.float64]) -> float:
         """``gap`` (``Terrain``: it is as cheap as a value of its sign)."""
         return self.gap(vertices)
+
+    def gap_sign_arguments(self, vertices: NDArray[np.float64]) -> tuple:
+        """None: the sign is the lowest vertex's height (``Terrain``)."""
+        return ()
 
     def surface_height(self, x_m: float, y_m: float) -> float:
         return 0.0
@@ -372,6 +382,11 @@ class RockTerrain:
         rover decides it: ``separation.terrain_gap_sign``)."""
         V = np.ascontiguousarray(vertices, dtype=float)
         return float(terrain_gap_sign(V, *self._gap_arguments(V)))
+
+    def gap_sign_arguments(self, vertices: NDArray[np.float64]) -> tuple:
+        """``separation.terrain_gap_sign``'s arguments after the vertices (``Terrain``): those of
+        ``gap`` and ``gap_sign``."""
+        return self._gap_arguments(np.ascontiguousarray(vertices, dtype=float))
 
     def _gap_arguments(self, V: NDArray[np.float64]) -> tuple:
         """The arguments of ``separation.terrain_gap`` after the vertices ``V``: those of the

@@ -1,11 +1,13 @@
 """One hop, integrated: brake, take-off, flight, touchdown, bounces, rest (SPEC §3).
 
 The equations of motion (``dynamics.rhs``; the integrator evaluates them with the terrain's
-contact wrench in one compiled call, ``rhs.contact_derivative``) are integrated with
-SciPy's solvers, stepped as ``solve_ivp`` steps them (``integrate.integrate``; LSODA by default:
-it switches between a stiff BDF and a non-stiff Adams method, which suits a hop that
-alternates stiff contact and free flight), with error control on every state component and
-event location at:
+contact wrench in one compiled call, ``rhs.contact_derivative``) are integrated segment by
+segment (``integrate.integrate``): by default with Dormand-Prince 5(4) steps taken in compiled
+code (``dopri``; scipy's ``RK45`` method, step control and dense output), or with SciPy's
+LSODA, BDF or Radau stepped as ``solve_ivp`` steps them. LSODA, left to choose, stays in its
+non-stiff Adams mode through a take-off: at rtol 1e-8 the contact springs do not make the
+problem stiff, and the explicit method takes as many steps. Error control is on every state
+component, and events are located at:
 
 - contact end / start: zero crossings of the terrain's signed gap (``terrain.gap``; its sign
   at the steps' ends from ``terrain.gap_sign``);
@@ -91,8 +93,8 @@ class IntegratorSettings:
             raise ConfigError("integrator.analytic_flight", self.analytic_flight, "must be true or false")
         if not self.max_rhs_evaluations >= 1:
             raise ConfigError("integrator.max_rhs_evaluations", self.max_rhs_evaluations, "must be >= 1")
-        if self.method not in ("LSODA", "BDF", "Radau"):
-            raise ConfigError("integrator.method", self.method, "must be LSODA, BDF or Radau (stiff solvers)")
+        if self.method not in ("LSODA", "BDF", "Radau", "RK45"):
+            raise ConfigError("integrator.method", self.method, "must be LSODA, BDF, Radau or RK45")
         if not (math.isfinite(self.rtol) and 1e-14 <= self.rtol <= 1e-3):
             raise ConfigError("integrator.rtol", self.rtol, "must be in [1e-14, 1e-3]")
         if not (math.isfinite(self.atol_scale) and 0 < self.atol_scale <= MAX_ATOL_SCALE):
@@ -188,6 +190,8 @@ def _exact_at_start(event, t0: float, y0: NDArray[np.float64]):
     sign = getattr(event, "sign", None)
     if sign is not None:
         at.sign = lambda t, y: event(t0, y0) if t == t0 else sign(t, y)
+    if hasattr(event, "kernel"):
+        at.kernel = event.kernel
     at.terminal, at.direction = getattr(event, "terminal", False), getattr(event, "direction", 0.0)
     return at
 
@@ -347,6 +351,11 @@ class HopSimulation:
             return self.gap(yy)
         gap_event.terminal = True
         gap_event.sign = lambda _t, yy: self.gap_sign(yy)
+        sign_arguments = getattr(self.terrain, "gap_sign_arguments", None)
+        if sign_arguments is not None:
+            # The rover's hull and the terrain's arguments for a compiled sign test (``dopri``).
+            hull = np.ascontiguousarray(self.model.hull_vertices, dtype=float)
+            gap_event.kernel = lambda _yy: (hull, sign_arguments(hull))
 
         def apex_event(_t, yy):
             return float(yy[3:6] @ up_direction(self.gravity, yy[0:3]))

@@ -120,10 +120,29 @@ def right_hand_side(model: RoverModel, gravity: GravityModel, terrain: Terrain, 
                 and evaluations.interrupted()):
             raise Interrupted(f"interrupted at t = {t:.6g} s")
         if evaluations.count > budget:
-            raise SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
-                                  f"right-hand-side evaluations by t = {t:.6g} s (stalled)")
+            raise _stalled(budget, t)
         if compiled is None:
             return python_route(t, y)
         dy = contact_derivative(t, y, compiled, wrench[0])
         return dy if dy.shape[0] else python_route(t, y)
+
+    def account(used: int, t: float) -> None:
+        """Count ``used`` evaluations made by compiled code up to ``t``: ``Interrupted`` when the
+        run is, ``SimulationError`` past the budget."""
+        evaluations.count += used
+        if evaluations.interrupted is not None and evaluations.interrupted():
+            raise Interrupted(f"interrupted at t = {t:.6g} s")
+        if evaluations.count > budget:
+            raise _stalled(budget, t)
+
+    # For a caller that evaluates ``contact_derivative(t, y, fun.compiled, fun.wrench[0])`` in
+    # its own compiled code (``dopri``): the Python route for what that cannot answer (it builds
+    # the rocks and refreshes ``fun.wrench``), and the evaluations' count and budget.
+    fun.compiled, fun.wrench, fun.python_route = compiled, wrench, python_route
+    fun.account, fun.evaluations, fun.budget = account, evaluations, budget
     return fun
+
+
+def _stalled(budget: int, t: float) -> SimulationError:
+    return SimulationError(f"more than integrator.max_rhs_evaluations = {budget} "
+                           f"right-hand-side evaluations by t = {t:.6g} s (stalled)")

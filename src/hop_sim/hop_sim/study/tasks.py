@@ -26,13 +26,16 @@ from hop_sim.sim.hop import HopSimulation
 from hop_sim.sim.placement import settled_state
 from hop_sim.study.spec import Run
 
-# Per worker process: terrains by their config keys, settled start states by everything settling
-# depends on, flat-ground calibrations (the ``flat`` baseline) by configuration and wheel
-# direction. Bounded so that a study over many seeds does not hold every terrain at once.
+# Per worker process: terrains by their config keys, the rest of a scenario by everything but
+# its start, settled start states by everything settling depends on, flat-ground calibrations
+# (the ``flat`` baseline) by configuration and wheel direction. Bounded so that a study over
+# many seeds does not hold every terrain at once.
 _TERRAINS: OrderedDict[str, Any] = OrderedDict()
+_SCENARIOS: OrderedDict[str, Any] = OrderedDict()
 _SETTLED: OrderedDict[str, np.ndarray] = OrderedDict()
 _FLAT: OrderedDict[str, Any] = OrderedDict()
 _MAX_TERRAINS = 8
+_MAX_SCENARIOS = 64
 _MAX_SETTLED = 512
 
 
@@ -48,13 +51,19 @@ def _cached(cache: OrderedDict, key: str, limit: int, make: Callable[[], Any]) -
 
 def _scenario(cfg: dict[str, Any]) -> scenario.Scenario:
     """``scenario.build(cfg)`` with the worker's copy of the terrain: everything else is built
-    for a flat ground, then the simulation is made again with the cached terrain."""
-    terrain_key = json.dumps({k: v for k, v in cfg.items() if k.startswith("terrain.")}, sort_keys=True)
-    ground = _cached(_TERRAINS, terrain_key, _MAX_TERRAINS, lambda: scenario.terrain_from_config(cfg))
-    flat = scenario.build({**cfg, "terrain.preset": "flat"})
-    sim = flat.simulation
-    simulation = HopSimulation(sim.model, sim.contact, ground, sim.gravity, sim.integrator, sim.hop)
-    return dataclasses.replace(flat, config=cfg, simulation=simulation)
+    for a flat ground, then the simulation is made again with the cached terrain; kept for the
+    runs that differ only in their start (the study checked each run's whole configuration
+    when it was loaded)."""
+    key = json.dumps({k: v for k, v in cfg.items() if not k.startswith("start.")}, sort_keys=True)
+
+    def build() -> scenario.Scenario:
+        terrain_key = json.dumps({k: v for k, v in cfg.items() if k.startswith("terrain.")}, sort_keys=True)
+        ground = _cached(_TERRAINS, terrain_key, _MAX_TERRAINS, lambda: scenario.terrain_from_config(cfg))
+        flat = scenario.build({**cfg, "terrain.preset": "flat"})
+        sim = flat.simulation
+        return dataclasses.replace(flat, simulation=HopSimulation(sim.model, sim.contact, ground, sim.gravity,
+                                                                  sim.integrator, sim.hop))
+    return dataclasses.replace(_cached(_SCENARIOS, key, _MAX_SCENARIOS, build), config=cfg)
 
 
 def _start(built: scenario.Scenario) -> np.ndarray:
