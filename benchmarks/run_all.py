@@ -136,22 +136,36 @@ def study() -> list[dict]:
 
 
 def _rhs_cost_us() -> dict[str, float]:
-    """Median cost of one evaluation of the equations of motion (``HopSimulation.derivative``)
-    with the rover at rest at the origin of each preset (us)."""
+    """Median cost of one evaluation of the equations of motion with the contact wrench, as
+    the compiled steps make it (``rhs.contact_derivative`` called from compiled code, no
+    Python around it), with the rover at rest at the origin of each preset (us)."""
+    import numba as nb
+
     from hop_sim import config, scenario
     from hop_sim.model.rockfield import PRESETS
+    from hop_sim.sim import rhs
+
+    @nb.njit(cache=False)
+    def repeated(n, t, y, dynamics, wrench):
+        total = 0.0
+        for _ in range(n):
+            total += rhs.contact_derivative(t, y, dynamics, wrench)[3]
+        return total
 
     cost = {}
     for preset in PRESETS:
         built = scenario.build(config.load(overrides=[f"terrain.preset={preset}", "contact.friction_mu=0.75"]))
         y = built.start_state()
         sim = built.simulation
-        sim.derivative(0.0, y, built.brake)
+        fun = rhs.right_hand_side(sim.model, sim.gravity, sim.terrain, sim.contact, sim.hull, built.brake.phase(0.01),
+                                  rhs.Evaluations(), 10**9, 0.01)
+        fun(0.01, y)                                # builds the rocks under the rover
+        repeated(1, 0.01, y, fun.compiled, fun.wrench[0])
         times = []
-        for _ in range(200):
+        for _ in range(20):
             t0 = time.perf_counter()
-            sim.derivative(0.01, y, built.brake)
-            times.append(time.perf_counter() - t0)
+            repeated(50, 0.01, y, fun.compiled, fun.wrench[0])
+            times.append((time.perf_counter() - t0) / 50)
         cost[preset] = statistics.median(times) * 1e6
     return cost
 

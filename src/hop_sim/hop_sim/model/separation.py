@@ -12,7 +12,9 @@ The kernels behind ``terrain.RockTerrain``'s grid and its gap (the separating-ax
 - ``terrain_gap_sign``: a value with the gap's sign, cheaper in contact (``RockTerrain.gap_sign``);
 - ``rover_planes``: the rover hull's face planes and edge and corner directions from its
   vertices;
-- ``gram_matches``: whether vertices are a rigid motion of a known hull's.
+- ``gram_matches``: whether vertices are a rigid motion of a known hull's;
+- ``gap_of`` and ``gap_sign_of``: the gap and its sign for any terrain from compiled code, by
+  the terrain's ``gap_sign_arguments`` (none: flat ground).
 
 Compiled on first use and cached next to this file (``cache=True``; ``tools/setup.sh`` does it
 once), so later processes load machine code.
@@ -22,9 +24,10 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from numba.extending import overload
 
-__all__ = ["candidates", "gram_matches", "near_rocks", "rover_planes", "separations", "terrain_gap", "terrain_gap_sign",
-           "top_over"]
+__all__ = ["candidates", "gap_of", "gap_sign_of", "gram_matches", "near_rocks", "rover_planes", "separations",
+           "terrain_gap", "terrain_gap_sign", "top_over"]
 
 _jit = nb.njit(cache=True, nogil=True)
 
@@ -384,3 +387,29 @@ def _min_separation(ids, V, lo, hi, normals, offsets, corners, edges, best, cent
         best = min(best, h.min())
         done, size = stop, batch
     return best
+
+
+def gap_of(V, arguments):
+    """The terrain's gap for the rover vertices ``V`` (n, 3), given the terrain's
+    ``gap_sign_arguments``: on flat ground (none) the lowest vertex's height, on a rock field
+    ``terrain_gap(V, *arguments)``. Compiled code calls it; Python calls the terrain's ``gap``."""
+    return V[:, 2].min() if len(arguments) == 0 else terrain_gap(V, *arguments)
+
+
+def gap_sign_of(V, arguments):
+    """``gap_of``'s sign as ``terrain_gap_sign`` gives it (flat ground: the gap itself)."""
+    return V[:, 2].min() if len(arguments) == 0 else terrain_gap_sign(V, *arguments)
+
+
+@overload(gap_of, jit_options={"cache": True, "nogil": True})
+def _gap_of(V, arguments):
+    if len(arguments) == 0:
+        return lambda V, arguments: V[:, 2].min()
+    return lambda V, arguments: terrain_gap(V, *arguments)
+
+
+@overload(gap_sign_of, jit_options={"cache": True, "nogil": True})
+def _gap_sign_of(V, arguments):
+    if len(arguments) == 0:
+        return lambda V, arguments: V[:, 2].min()
+    return lambda V, arguments: terrain_gap_sign(V, *arguments)

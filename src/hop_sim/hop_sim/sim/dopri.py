@@ -25,13 +25,12 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
-from numba.extending import overload
 
 from hop_sim.model.attitude import _rotation
-from hop_sim.model.separation import terrain_gap_sign
+from hop_sim.model.separation import gap_sign_of
 from hop_sim.sim.rhs import contact_derivative
 
-__all__ = ["BUDGET", "END", "EVENT", "FULL", "MISSING", "TOO_SMALL", "advance", "dense"]
+__all__ = ["BUDGET", "END", "EVENT", "FULL", "MISSING", "TOO_SMALL", "advance", "dense", "placed"]
 
 #: How ``advance`` stopped.
 END, EVENT, MISSING, FULL, BUDGET, TOO_SMALL = range(6)
@@ -63,24 +62,8 @@ _ERROR_EXPONENT = -1.0 / 5.0
 _jit = nb.njit(cache=True, nogil=True)
 
 
-def _gap_sign(vertices, arguments):
-    """A value with the sign of the terrain's gap for the rover's ``vertices`` (n, 3): flat
-    ground (no ``arguments``), the lowest vertex's height; a rock field,
-    ``separation.terrain_gap_sign(vertices, *arguments)``."""
-    if len(arguments) == 0:
-        return vertices[:, 2].min()
-    return terrain_gap_sign(vertices, *arguments)
-
-
-@overload(_gap_sign, jit_options={"cache": True, "nogil": True})
-def _gap_sign_compiled(vertices, arguments):
-    if len(arguments) == 0:
-        return lambda vertices, arguments: vertices[:, 2].min()
-    return lambda vertices, arguments: terrain_gap_sign(vertices, *arguments)
-
-
 @_jit
-def _placed(hull, y):
+def placed(hull, y):
     """The rover's hull vertices ``hull`` (n, 3, body frame) at the pose of the state ``y``."""
     rot = _rotation(y[6:10])
     out = np.empty_like(hull)
@@ -133,13 +116,13 @@ def _error_norm(K, h, y, y_new, rtol, atol):
 
 
 @_jit
-def advance(t, y, f, h_abs, rejected, t_end, rtol, atol, max_step, dynamics, wrench, hull, gap_arguments,
+def advance(t, y, f, h_abs, rejected, t_end, rtol, atol, max_step, dynamics, wrench, watch, hull, gap_arguments,
             direction, g, max_evals, ts, ys, K):
     """Steps from ``(t, y)`` (``f`` its derivative, ``h_abs`` the next step size, ``rejected``:
     whether the step being retried was rejected) towards ``t_end``, the accepted ones written to
-    ``ts`` (m,) and ``ys`` (m, n), until one of: ``t_end`` reached (``END``); the gap's sign
-    (``g`` its value at ``t``) crossed zero in ``direction`` over the last step (``EVENT``: the
-    step is ``t_old`` to ``t``, its stages in ``K``); a stage the compiled route cannot
+    ``ts`` (m,) and ``ys`` (m, n), until one of: ``t_end`` reached (``END``); where ``watch``,
+    the gap's sign (``g`` its value at ``t``) crossed zero in ``direction`` over the last step
+    (``EVENT``: the step is ``t_old`` to ``t``, its stages in ``K``); a stage the compiled route cannot
     evaluate (``MISSING``: the state stays at the step's start; ``at_t``, ``at_y`` name the
     stage); the buffers full (``FULL``); ``max_evals`` evaluations (``BUDGET``); a step below
     ten spacings of ``t`` (``TOO_SMALL``).
@@ -184,8 +167,8 @@ def advance(t, y, f, h_abs, rejected, t_end, rtol, atol, max_step, dynamics, wre
         ts[n_out] = t
         ys[n_out] = y
         n_out += 1
-        g_new = _gap_sign(_placed(hull, y), gap_arguments)
-        if (direction >= 0.0 and g <= 0.0 <= g_new) or (direction <= 0.0 and g >= 0.0 >= g_new):
+        g_new = gap_sign_of(placed(hull, y), gap_arguments) if watch else g
+        if watch and ((direction >= 0.0 and g <= 0.0 <= g_new) or (direction <= 0.0 and g >= 0.0 >= g_new)):
             return EVENT, n_out, t, y, f, h_abs, rejected, g_new, t_old, y_old, evals, np.nan, y
         if t >= t_end:
             return END, n_out, t, y, f, h_abs, rejected, g_new, t_old, y_old, evals, np.nan, y

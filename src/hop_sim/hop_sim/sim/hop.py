@@ -52,7 +52,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from hop_sim.config import DEFAULTS
 from hop_sim.errors import ConfigError, SimulationError
@@ -313,9 +312,9 @@ class HopSimulation:
         evaluations = _Evaluations()
         for a, b in zip(cuts[:-1], cuts[1:]):
             fun = self._fun(brake.phase(a) if brake is not None else None, evaluations, a)
-            sol = solve_ivp(fun, (a, b), y, method=self.integrator.method, rtol=self.integrator.rtol,
-                            atol=atol, max_step=self.integrator.max_step_s)
-            if sol.status == -1:
+            sol = integrate(fun, a, b, y, self.integrator.method, self.integrator.rtol, atol,
+                            self.integrator.max_step_s, [])
+            if sol.failed:
                 raise SimulationError(f"integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")
             ts.append(sol.t[1:])
             ys.append(sol.y[:, 1:])
@@ -525,9 +524,9 @@ class HopSimulation:
         t, y = 0.0, np.asarray(y0, dtype=float).copy()
         calm_since: float | None = None
         while t < max_time_s:
-            sol = solve_ivp(fun, (t, t + hop.settle_time_s), y, method=settings.method, rtol=settings.rtol,
-                            atol=atol, max_step=settings.max_step_s)
-            if sol.status == -1 or not np.all(np.isfinite(sol.y)):
+            sol = integrate(fun, t, t + hop.settle_time_s, y, settings.method, settings.rtol, atol,
+                            settings.max_step_s, [])
+            if sol.failed or not np.all(np.isfinite(sol.y)):
                 raise SimulationError(f"settling failed at t = {sol.t[-1]:.6g} s: {sol.message}")
             t, y = float(sol.t[-1]), sol.y[:, -1].copy()
             y[6:10] /= np.linalg.norm(y[6:10])

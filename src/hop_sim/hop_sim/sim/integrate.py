@@ -59,11 +59,11 @@ def integrate(fun: Callable[[float, NDArray[np.float64]], NDArray[np.float64]], 
     with a ``sign`` attribute, a function of ``(t, y)`` whose value has the event's sign
     (negative, zero or positive exactly when the event's value is), is tested by it at the
     steps' ends: the test reads only signs; the roots are the event's own. For ``RK45``, a
-    compiled ``fun`` and the gap alone (an event with a ``kernel``), the steps are compiled
-    (``_compiled``)."""
-    if (method == "RK45" and getattr(fun, "compiled", None) is not None and len(events) == 1
-            and getattr(events[0], "kernel", None) is not None):
-        return _compiled(fun, t0, t_end, y0, rtol, atol, max_step, events[0])
+    compiled ``fun`` and no event or the gap alone (an event with a ``kernel``), the steps are
+    compiled (``_compiled``)."""
+    if (method == "RK45" and getattr(fun, "compiled", None) is not None
+            and (not events or (len(events) == 1 and getattr(events[0], "kernel", None) is not None))):
+        return _compiled(fun, t0, t_end, y0, rtol, atol, max_step, events[0] if events else None)
     solver = _SOLVERS[method](fun, t0, y0, t_end, rtol=rtol, atol=atol, max_step=max_step)
     directions = [float(getattr(event, "direction", 0.0)) for event in events]
     signs = [getattr(event, "sign", event) for event in events]
@@ -108,19 +108,21 @@ def _compiled(fun, t0: float, t_end: float, y0: NDArray[np.float64], rtol: float
     """``integrate`` for ``RK45`` with its steps in compiled code (``dopri.advance``), started
     as scipy's ``RK45`` starts (its first derivative and initial step, from Python)."""
     start = RK45(fun, t0, y0, t_end, rtol=rtol, atol=atol, max_step=max_step)
-    hull, arguments = event.kernel(y0)
+    # With no event the loop tests no sign: any hull and flat ground's (no) arguments do.
+    hull, arguments = event.kernel(y0) if event is not None else (np.zeros((1, 3)), ())
     direction = float(getattr(event, "direction", 0.0))
     tolerance = np.ascontiguousarray(np.broadcast_to(start.atol, y0.shape), dtype=float)
     n = y0.shape[0]
     K, buffer_t, buffer_y = np.empty((7, n)), np.empty(_BUFFER), np.empty((_BUFFER, n))
-    t, y, f, h_abs, rejected, g = t0, start.y, start.f, start.h_abs, False, event(t0, y0)
+    t, y, f, h_abs, rejected = t0, start.y, start.f, start.h_abs, False
+    g = event(t0, y0) if event is not None else 0.0
     ts, ys = [np.array([t0])], [np.asarray(y0, dtype=float)[:, None]]
     while True:
         left = fun.budget - fun.evaluations.count + 1
         chunk = min(left, 32) if fun.evaluations.interrupted is not None else left
         (status, written, t, y, f, h_abs, rejected, g, t_old, y_old, used, at_t, at_y) = dopri.advance(
-            t, y, f, h_abs, rejected, t_end, rtol, tolerance, max_step, fun.compiled, fun.wrench[0], hull,
-            arguments, direction, g, max(chunk, 1), buffer_t, buffer_y, K)
+            t, y, f, h_abs, rejected, t_end, rtol, tolerance, max_step, fun.compiled, fun.wrench[0], event is not None,
+            hull, arguments, direction, g, max(chunk, 1), buffer_t, buffer_y, K)
         ts.append(buffer_t[:written].copy())
         ys.append(buffer_y[:written].T.copy())
         fun.account(used, t)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq, linprog, root
@@ -21,9 +22,11 @@ from scipy.spatial import ConvexHull, QhullError
 
 from hop_sim.config import is_number
 from hop_sim.errors import ConfigError
-from hop_sim.model.attitude import quat_from_rotvec, quat_multiply, rotation_matrix
+from hop_sim.model.attitude import _rotation, quat_from_rotvec, quat_multiply, rotation_matrix
 from hop_sim.model.geometry import unit
+from hop_sim.model.separation import gap_of
 from hop_sim.sim.ballistic import effective_acceleration
+from hop_sim.sim.dopri import placed
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.sim.hop import HopSimulation
 
@@ -234,7 +237,8 @@ def _tip_to_rest(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.f
     the gap closes: stepping by ``_PIVOT_STEP_RAD``, then bisecting down to ``_PIVOT_TOL_M`` of
     motion.
     """
-    hull_vertices = sim.model.hull_vertices
+    hull_vertices = np.ascontiguousarray(sim.model.hull_vertices, dtype=float)
+    arguments = sim.terrain.gap_sign_arguments(hull_vertices)
     grow = 1.0 + _PROBE_DEPTH_M / float(sim.hull.offsets.min())
     probe = sim.hull.scaled(grow)
     for _ in range(_PIVOTS):
@@ -248,34 +252,64 @@ def _tip_to_rest(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.f
         point = point + _PIVOT_LIFT_M * _UP
         lifted = state.copy()
         lifted[2] += _PIVOT_LIFT_M
-        base = lifted[6:10].copy()
         arm = lifted[0:3] - point
-        reach = float(np.linalg.norm(np.cross(hull_vertices @ rotation_matrix(base).T + arm, axis), axis=1).max())
-
-        def turned(phi: float) -> NDArray[np.float64]:
-            turn = quat_from_rotvec(phi * axis)
-            out = lifted.copy()
-            out[0:3] = point + rotation_matrix(turn) @ arm
-            out[6:10] = quat_multiply(turn, base)
-            return out
-
-        lo, hi = 0.0, None
-        while lo < _PIVOT_MAX_RAD:
-            phi = min(lo + _PIVOT_STEP_RAD, _PIVOT_MAX_RAD)
-            if sim.gap(turned(phi)) < 0.0:
-                hi = phi
-                break
-            lo = phi
-        if hi is None:
+        reach = float(np.linalg.norm(np.cross(hull_vertices @ rotation_matrix(lifted[6:10]).T + arm, axis),
+                                     axis=1).max())
+        phi = _turn_to_contact(lifted, point, axis, reach, hull_vertices, arguments, _PIVOT_STEP_RAD,
+                               _PIVOT_MAX_RAD, _PIVOT_TOL_M)
+        if phi < 0.0:
             return None
-        while (hi - lo) * reach > _PIVOT_TOL_M:
-            mid = 0.5 * (lo + hi)
-            if sim.gap(turned(mid)) < 0.0:
-                hi = mid
-            else:
-                lo = mid
-        state = turned(lo)
+        state = _turned(phi, axis, point, lifted)
     return None
+
+
+@nb.njit(cache=True, nogil=True)
+def _turned(phi, axis, point, lifted):
+    """The state ``lifted`` turned by ``phi`` (rad) about the line through ``point`` along the
+    unit ``axis``: the centre of mass about the line, the attitude by the turn
+    (``attitude.quat_from_rotvec``, ``quat_multiply``)."""
+    angle = abs(phi)
+    half = 0.5 * angle
+    # sin(a/2)/a, with its Taylor series near 0 where the quotient loses all its digits.
+    scale = 0.5 - angle * angle / 48.0 if angle < 1e-4 else np.sin(half) / angle
+    turn = np.array([scale * phi * axis[0], scale * phi * axis[1], scale * phi * axis[2], np.cos(half)])
+    rot = _rotation(turn)
+    out = lifted.copy()
+    for a in range(3):
+        out[a] = point[a] + (rot[a, 0] * (lifted[0] - point[0]) + rot[a, 1] * (lifted[1] - point[1])
+                             + rot[a, 2] * (lifted[2] - point[2]))
+    ax, ay, az, aw = turn[0], turn[1], turn[2], turn[3]
+    bx, by, bz, bw = lifted[6], lifted[7], lifted[8], lifted[9]
+    out[6] = aw * bx + ax * bw + ay * bz - az * by
+    out[7] = aw * by - ax * bz + ay * bw + az * bx
+    out[8] = aw * bz + ax * by - ay * bx + az * bw
+    out[9] = aw * bw - ax * bx - ay * by - az * bz
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _turn_to_contact(lifted, point, axis, reach, hull, arguments, step, largest, tol):
+    """The smallest turn (rad) of ``lifted`` about the pivot line (``_turned``) at which the
+    rover's ``hull`` (body vertices) meets the terrain (``separation.gap_of`` with the terrain's
+    ``arguments``): stepping by ``step`` up to ``largest``, then bisecting until the hull's
+    farthest point (``reach`` from the line) moves less than ``tol``; the last clear turn, or -1
+    if none up to ``largest`` meets it."""
+    lo, hi = 0.0, -1.0
+    while lo < largest:
+        phi = min(lo + step, largest)
+        if gap_of(placed(hull, _turned(phi, axis, point, lifted)), arguments) < 0.0:
+            hi = phi
+            break
+        lo = phi
+    if hi < 0.0:
+        return -1.0
+    while (hi - lo) * reach > tol:
+        mid = 0.5 * (lo + hi)
+        if gap_of(placed(hull, _turned(mid, axis, point, lifted)), arguments) < 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return lo
 
 
 def _pivot(com: NDArray[np.float64], supports: NDArray[np.float64]):
