@@ -4,9 +4,9 @@
 # beta, and every real hop starts from the same settled state (hop_sim.control.strategy).
 # Methods: flat (no trial hop: k, theta_h from flat ground), paper (eqs. 30-31), repeated
 # (k, theta_h again from the real hop's own take-off, a second hop), shooting (the integrated
-# ballistic flight; equal to eq. 31 in uniform gravity, so only on the rotating body).
-# Size: (2 + 36) starts x 5 targets x 3 methods + 2 headings x 4 targets x 4 methods = 602 runs;
-# 5.8-7.3 min on this 2-core machine while it was shared with another study (docs/control.md).
+# ballistic flight; equal to eq. 31 in uniform gravity, so only on the rotating body), model
+# (beta from the hops the model predicts, corrected by the trial: control/strategy.py).
+# Size: (2 + 36) starts x 5 targets x 4 methods + 2 headings x 4 targets x 5 methods = 800 runs.
 # Run: hop study config/studies/control.yaml     (bigger: config/studies/control_full.yaml)
 name: control
 description: >
@@ -23,7 +23,7 @@ parts:
     positions: {random: 2, seed: 7}
     control:
       targets_m: [0.5, 1.0, 2.0, 5.0, 10.0]
-      methods: [flat, paper, repeated]
+      methods: [flat, paper, repeated, model]
       follow: rest
   - name: rocks
     analysis: control
@@ -32,7 +32,7 @@ parts:
     positions: {random: 3, seed: 7}
     control:
       targets_m: [0.5, 1.0, 2.0, 5.0, 10.0]
-      methods: [flat, paper, repeated]
+      methods: [flat, paper, repeated, model]
       follow: touchdown
   - name: ryugu_equator
     analysis: control
@@ -44,5 +44,5 @@ parts:
     control:
       targets_m: [0.5, 1.0, 2.0, 5.0]
       headings_rad: [0.0, 3.141592653589793]   # east, west
-      methods: [flat, paper, repeated, shooting]
+      methods: [flat, paper, repeated, shooting, model]
       follow: touchdown

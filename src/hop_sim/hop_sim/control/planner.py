@@ -205,6 +205,73 @@ def plan_hop_shooting(target_distance_m: float, calibration: Calibration, gravit
     return Plan(beta, k * beta, theta, end.flight_time_s)
 
 
+@dataclass(frozen=True)
+class Prediction:
+    """What a model predicts for a hop at some beta: the first touchdown's distance from the
+    take-off point (m), the take-off speed and angle, and the time from take-off to touchdown."""
+
+    distance_m: float
+    v_h_m_s: float
+    theta_h_rad: float
+    flight_time_s: float
+
+
+#: ``plan_hop_model``: beta is bracketed in steps of this factor, then refined to this relative
+#: width (a distance grows about as beta^2, so to about twice that share of the target).
+MODEL_BRACKET_STEP = 1.25
+MODEL_BETA_RTOL = 2e-4
+MODEL_MAX_PREDICTIONS = 40
+
+
+def plan_hop_model(target_distance_m: float, predict, beta_guess: float, beta_max_rad_s2: float,
+                   omega_f0_rad_s: float, t_c_s: float) -> Plan:
+    """The beta whose predicted first touchdown lands ``target_distance_m`` from the take-off
+    point, ``predict(beta) -> Prediction | None`` being a model of the whole hop (``None``: no
+    take-off or no touchdown at that beta). Starting from ``beta_guess`` (e.g. eqs. 30-31's),
+    beta is stepped by ``MODEL_BRACKET_STEP`` up or down until the predicted distance brackets
+    the target, then refined by ``brentq`` to ``MODEL_BETA_RTOL``; no more than
+    ``MODEL_MAX_PREDICTIONS`` predictions in all. Raises PlanError with the reason: the target
+    beyond the hop at ``beta_max``, no bracket, or a predicted distance that jumps across the
+    target (a take-off that changes its kind there)."""
+    _check_target(target_distance_m)
+    if not (math.isfinite(beta_guess) and beta_guess > 0.0):
+        raise PlanError(f"beta guess {beta_guess!r} rad/s^2: must be a finite number > 0")
+    seen: dict[float, Prediction | None] = {}
+
+    def predicted(beta: float) -> Prediction | None:
+        if beta not in seen:
+            if len(seen) >= MODEL_MAX_PREDICTIONS:
+                raise PlanError(f"no beta found for {target_distance_m:g} m in {MODEL_MAX_PREDICTIONS} predicted hops")
+            seen[beta] = predict(beta)
+        return seen[beta]
+
+    def short_by(beta: float) -> float:
+        p = predicted(beta)
+        return -target_distance_m if p is None else p.distance_m - target_distance_m
+
+    lo = hi = min(beta_guess, beta_max_rad_s2)
+    if short_by(lo) < 0.0:
+        while short_by(hi) < 0.0:
+            if hi >= beta_max_rad_s2:
+                far = predicted(hi)
+                raise PlanError(f"beta needed for {target_distance_m:g} m exceeds beta_max = {beta_max_rad_s2:g} "
+                                f"rad/s^2 (the predicted hop there lands "
+                                f"{'nowhere' if far is None else f'{far.distance_m:.4g} m away'})")
+            lo, hi = hi, min(hi * MODEL_BRACKET_STEP, beta_max_rad_s2)
+    else:
+        while short_by(lo) >= 0.0:
+            hi, lo = lo, lo / MODEL_BRACKET_STEP
+    beta = brentq(short_by, lo, hi, xtol=MODEL_BETA_RTOL * lo, rtol=MODEL_BETA_RTOL)
+    best = min((b for b in seen if seen[b] is not None), key=lambda b: abs(short_by(b)))
+    if abs(short_by(best)) > 0.01 * target_distance_m:
+        raise PlanError(f"no hop lands at {target_distance_m:g} m: the predicted distance jumps across it "
+                        f"near beta = {beta:.4g} rad/s^2")
+    p = predicted(best)
+    k_m_s = p.v_h_m_s / best
+    _check_beta(best, target_distance_m, beta_max_rad_s2, omega_f0_rad_s, t_c_s, k_m_s)
+    return Plan(best, p.v_h_m_s, p.theta_h_rad, p.flight_time_s)
+
+
 def wrap_angle(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 

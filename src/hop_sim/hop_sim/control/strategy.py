@@ -17,7 +17,13 @@ action; ``play`` runs them on a ``hop_sim.sim.hop.HopSimulation`` directly, for 
   target from the same start: what a refined next hop achieves;
 - ``shooting``: the trial's calibration, beta by ``plan_hop_shooting`` (the ballistic flight
   integrated in the actual field and frame), flying from the rover's (x, y) at the trial's
-  take-off height, as the node does.
+  take-off height, as the node does;
+- ``model``: beta by ``plan_hop_model`` on the hop the model predicts (``model_predictor``:
+  the simulation of the rover from its resting state, to its first touchdown), corrected by the
+  trial: a rover whose trial gave k below the model's trial is taken to brake as the model
+  would at beta scaled by that ratio. In a study the model is the simulation itself, so the
+  correction is 1 and the method measures the best a model-based planner can do when it knows
+  the rover, its contact and the terrain: what remains is root-finding and chaos in beta.
 
 Every hop starts from the same state (the rover at rest at its start): the trial hop's rover is
 put back. The paper's strategy assumes that the trial's take-off is representative of the spot
@@ -43,7 +49,7 @@ from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import GravityModel
 from hop_sim.sim.hop import HopResult, HopSimulation
 
-METHODS = ("flat", "paper", "repeated", "shooting")
+METHODS = ("flat", "paper", "repeated", "shooting", "model")
 
 
 @dataclass(frozen=True)
@@ -122,6 +128,38 @@ def plan(method: str, target_m: float, calibration: Calibration, gravity: Gravit
                             settings.omega_f0_rad_s, settings.t_c_s)
 
 
+def model_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
+                    calibration: Calibration, hop_at=None):
+    """``predict(beta) -> planner.Prediction | None`` for ``plan_hop_model``: the model's hop
+    (``sim`` from ``state``, followed to its first touchdown) at ``beta`` times the trial's
+    correction, the measured trial's k over the model's own trial's (``calibration`` is the
+    measured one). ``hop_at(beta, follow)``, when given, runs (and may cache) the model's hops."""
+    def run(beta: float, follow: str) -> Hop:
+        return hop_at(beta, follow) if hop_at is not None else run_hop(sim, state, pair, sign, beta, settings, follow)
+
+    model_trial = _calibration(run(calibration.beta_trial_rad_s2, "takeoff"))
+    ratio = calibration.k_m_s / model_trial.k_m_s
+
+    def predict(beta: float) -> planner.Prediction | None:
+        result = run(beta * ratio, "touchdown").result
+        if result.takeoff is None or result.touchdown is None:
+            return None
+        return planner.Prediction(result.touchdown.distance_m, result.takeoff.v_h_m_s, result.takeoff.theta_h_rad,
+                                  result.touchdown.time_s - result.takeoff.time_s)
+    return predict
+
+
+def plan_model(target_m: float, calibration: Calibration, predict, settings: Settings) -> Plan:
+    """``plan_hop_model`` for ``target_m``, from eqs. 30-31's beta (or, where those refuse,
+    half of ``beta_max``)."""
+    try:
+        guess = planner.plan_hop(target_m, calibration, settings.g_m_s2, math.inf, math.inf, 0.0).beta_rad_s2
+    except PlanError:
+        guess = 0.5 * settings.beta_max_rad_s2
+    return planner.plan_hop_model(target_m, predict, guess, settings.beta_max_rad_s2, settings.omega_f0_rad_s,
+                                  settings.t_c_s)
+
+
 def direction(heading_rad: float, state: np.ndarray) -> tuple[str, float, float]:
     """(wheel pair, sign of omega_f0, planned heading) for ``heading_rad`` from ``state``."""
     return choose_direction(heading_rad, yaw_of(state[6:10]))
@@ -135,12 +173,12 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
     simulated once (the flat-ground baseline on flat ground is the paper's hop)."""
     pair, sign, heading = direction(heading_rad, state)
     start_xy = (float(state[0]), float(state[1]))
-    hops: dict[float, Hop] = {}
+    hops: dict[tuple[float, str], Hop] = {}
 
-    def hop_at(beta: float) -> Hop:
-        if beta not in hops:
-            hops[beta] = run_hop(sim, state, pair, sign, beta, settings, settings.follow)
-        return hops[beta]
+    def hop_at(beta: float, follow: str = settings.follow) -> Hop:
+        if (beta, follow) not in hops:
+            hops[beta, follow] = run_hop(sim, state, pair, sign, beta, settings, follow)
+        return hops[beta, follow]
 
     cal: Calibration | None = None
     trial_hop: Hop | None = None
@@ -161,8 +199,12 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
             try:
                 if used is None:
                     raise PlanError("no flat-ground calibration given")
-                chosen = plan("shooting" if method == "shooting" else "paper", target, used, sim.gravity, settings,
-                              heading, start_xy)
+                if method == "model":
+                    chosen = plan_model(target, used, model_predictor(sim, state, pair, sign, settings, used, hop_at),
+                                        settings)
+                else:
+                    chosen = plan("shooting" if method == "shooting" else "paper", target, used, sim.gravity,
+                                  settings, heading, start_xy)
                 planned = time.perf_counter() - started
                 if method != "repeated":
                     outcomes.append(Outcome(method, target, used, chosen, hop_at(chosen.beta_rad_s2),

@@ -31,8 +31,9 @@ METHOD_LABELS = {
     "paper": "paper: trial hop, eqs. 30-31",
     "repeated": "repeated: k, theta_h from the real hop's own take-off, second hop",
     "shooting": "shooting: trial hop, integrated ballistic flight",
+    "model": "model: trial hop, beta from the model's predicted hops",
 }
-METHOD_ORDER = ("flat", "paper", "repeated", "shooting")
+METHOD_ORDER = ("flat", "paper", "repeated", "shooting", "model")
 #: What a control figure's caption states from the rows' configurations (beta is the plan's).
 CAPTION_KEYS = ("contact.friction_mu", "brake.t_c_s")
 #: The quantity of an error column, as a figure names it.
