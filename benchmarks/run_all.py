@@ -11,7 +11,8 @@ machine's, with whatever else it is running.
 Entries: ``takeoff`` (bench_takeoff.py), ``placement`` (bench_settle.py), ``contact``
 (bench_terrain.py), ``study`` (bench_study.py: the paper's study whole, about 1-2 minutes, and
 the floor its rows imply), ``mujoco`` (bench_mujoco.py; needs ``benchmarks/requirements.txt``),
-``cluster`` (bench_cluster.py). Not here, because no short version says anything: the soak
+``cluster`` (bench_cluster.py), ``ensemble`` (bench_ensemble.py: 32 perturbed take-offs on the
+11-12 cm rocks, the pool's start included). Not here, because no short version says anything: the soak
 (soak_plan_hop.py), the live node (bench_live_node.py), the whole hop (bench_hop.py) and the
 rotating bodies (bench_rotating.py).
 """
@@ -178,8 +179,12 @@ def cluster() -> list[dict]:
     return importlib.import_module("bench_cluster").quick()
 
 
+def ensemble() -> list[dict]:
+    return importlib.import_module("bench_ensemble").quick()
+
+
 ENTRIES = {"takeoff": takeoff, "placement": placement, "contact": contact, "study": study, "mujoco": mujoco,
-           "cluster": cluster}
+           "cluster": cluster, "ensemble": ensemble}
 
 
 def _value(v: float) -> str:

@@ -56,13 +56,8 @@ def _result_summary(scenario, result, full: bool) -> dict:
     cfg = scenario.config
     summary: dict = {"ok": result.ok, "error": result.error, "terrain": cfg["terrain.preset"],
                      "mu": cfg["contact.friction_mu"], "rhs_evaluations": result.rhs_evaluations}
-    takeoff = result.takeoff
-    if takeoff is not None:
-        summary["takeoff"] = {
-            "v_h_m_s": takeoff.v_h_m_s, "theta_h_deg": math.degrees(takeoff.theta_h_rad),
-            "time_s": takeoff.time_s, "micro_contacts": takeoff.micro_contacts,
-            "position_m": list(takeoff.position_m), "velocity_m_s": list(takeoff.velocity_m_s),
-            "arccot_mu_deg": math.degrees(math.atan2(1.0, cfg["contact.friction_mu"]))}
+    if result.takeoff is not None:
+        summary["takeoff"] = _takeoff_summary(result.takeoff, cfg["contact.friction_mu"])
     if full:
         for name in ("touchdown", "settled"):
             event = getattr(result, name)
@@ -71,6 +66,13 @@ def _result_summary(scenario, result, full: bool) -> dict:
                 "distance_m": event.distance_m}
         summary["bounces"] = result.bounces
     return summary
+
+
+def _takeoff_summary(takeoff, mu: float) -> dict:
+    return {"v_h_m_s": takeoff.v_h_m_s, "theta_h_deg": math.degrees(takeoff.theta_h_rad),
+            "time_s": takeoff.time_s, "micro_contacts": takeoff.micro_contacts,
+            "position_m": list(takeoff.position_m), "velocity_m_s": list(takeoff.velocity_m_s),
+            "arccot_mu_deg": math.degrees(math.atan2(1.0, mu))}
 
 
 def _print_summary(summary: dict) -> None:
@@ -96,16 +98,19 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
 
     if args.plot is not None and args.plot.name in ("", ".."):
         raise UsageError(f"--plot {str(args.plot)!r}: not a file name; give the figure's path, e.g. takeoff.png")
+    _check_ensemble_arguments(args)
     own: dict = {}
     try:
         cfg = config.load(args.config, args.set, node_parameters=own)
-        built = scenario.build(cfg)
+        built = None if args.ensemble is not None else scenario.build(cfg)
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
     if own:
         # A node's parameter file (config/simulator.yaml, config/controller.yaml): its
         # configuration keys apply, the node's own parameters mean nothing to a take-off.
         print(f"hop: {args.config}: not used by a take-off (node parameters): {', '.join(own)}", file=sys.stderr)
+    if built is None:
+        return _takeoff_ensemble(args, cfg)
     from hop_sim.errors import SimulationError
 
     try:
@@ -135,6 +140,75 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
         if args.plot:
             print(f"plot: {args.plot}")
     return 0 if result.ok else 1
+
+
+#: The largest --ensemble: its members' overrides are drawn and held at once.
+MAX_ENSEMBLE = 100000
+
+
+def _check_ensemble_arguments(args: argparse.Namespace) -> None:
+    if args.ensemble is None:
+        if args.seed is not None:
+            raise UsageError("--seed: seeds the draws of --ensemble N; give --ensemble too")
+        return
+    if not 2 <= args.ensemble <= MAX_ENSEMBLE:
+        raise UsageError(f"--ensemble {args.ensemble}: must be 2 .. {MAX_ENSEMBLE} (perturbed take-offs)")
+    if args.seed is not None and args.seed < 0:
+        raise UsageError(f"--seed {args.seed}: must be >= 0")
+    for given, flag in ((args.full, "--full"), (args.plot, "--plot")):
+        if given:
+            raise UsageError(f"--ensemble: reports take-offs only; leave out {flag}")
+
+
+def _takeoff_ensemble(args: argparse.Namespace, cfg: dict) -> int:
+    """``hop takeoff --ensemble N``: the take-off and N perturbed ones (``study.ensemble``)."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    from hop_sim.errors import SimulationError
+    from hop_sim.study.ensemble import run_ensemble
+
+    try:
+        ensemble = run_ensemble(cfg, args.ensemble, args.seed or 0)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
+    except (SimulationError, BrokenProcessPool) as exc:  # no rest at the start; a worker died
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    central = ensemble.central
+    summary: dict = {"ok": central.takeoff is not None, "error": central.error, "terrain": cfg["terrain.preset"],
+                     "mu": cfg["contact.friction_mu"], "rhs_evaluations": central.rhs_evaluations}
+    if central.takeoff is not None:
+        summary["takeoff"] = _takeoff_summary(central.takeoff, cfg["contact.friction_mu"])
+    summary["ensemble"] = ensemble.as_json()
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary)
+        _print_band(summary)
+    return 0 if summary["ok"] and ensemble.took_off else 1
+
+
+def _print_band(summary: dict) -> None:
+    e, central = summary["ensemble"], summary.get("takeoff") or {}
+    print(f"ensemble of {e['size']} (seed {e['seed']}): {e['took_off']} took off; 5-95 % band "
+          "(from the take-off above), min .. max:")
+    for key, label, unit, digits in (("v_h_m_s", "v_h", "m/s", 5), ("theta_h_deg", "theta_h", "deg", 3),
+                                     ("time_s", "t", "s", 4)):
+        band = e["band"].get(key)
+        if band is None:
+            continue
+        c = central.get(key)
+        if c is None:
+            offset = ""
+        elif key == "theta_h_deg":
+            offset = f" ({band['q05'] - c:+.3f} .. {band['q95'] - c:+.3f} deg)"
+        else:
+            offset = f" ({100 * (band['q05'] / c - 1):+.2f} % .. {100 * (band['q95'] / c - 1):+.2f} %)"
+        print(f"  {label:<8}{band['q05']:.{digits}f} .. {band['q95']:.{digits}f} {unit}{offset}, "
+              f"min .. max {band['min']:.{digits}f} .. {band['max']:.{digits}f}")
+    failed = [m for m in e["members"] if m["error"]]
+    if failed:
+        print(f"  {len(failed)} of {e['size']} members gave no take-off; the first: {failed[0]['error']}")
 
 
 def _cmd_record(args: argparse.Namespace) -> int:
@@ -351,8 +425,8 @@ EXAMPLES = {
             "hop config contact                           # the contact keys, defaults, units, ranges"],
     "version": ["hop version", "hop version --json"],
     "doctor": ["hop doctor", "hop doctor --json"],
-    "takeoff": ["hop takeoff",
-                "hop takeoff --set contact.friction_mu=0.75 --set terrain.preset=rocks_11_12cm --json",
+    "takeoff": ["hop takeoff --set contact.friction_mu=0.75 --set terrain.preset=rocks_11_12cm --json",
+                "hop takeoff --ensemble 16 --seed 1           # and 16 perturbed take-offs: their band",
                 "hop takeoff --config config/simulator.yaml --full --plot hop.png"],
     "terrain": ["hop terrain --list", "hop terrain --preset rocks_1_2cm --seed 3",
                 "hop terrain --preset rocks_11_12cm --export rocks.glb"],
@@ -410,6 +484,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--full", action="store_true", help="follow the hop to touchdown and rest")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", type=pathlib.Path, metavar="FILE.png", help="draw the take-off")
+    p.add_argument("--ensemble", type=int, metavar="N",
+                   help="also N >= 2 take-offs under perturbed start pose, tilt, contact and tolerance "
+                        "(hop_sim.study.ensemble), in parallel: the band of v_h, theta_h and t")
+    p.add_argument("--seed", type=int, metavar="S", help="seed of the --ensemble draws (default 0)")
     p.set_defaults(func=_cmd_takeoff)
 
     p = command("terrain", help="build a terrain preset, print its rocks, optionally export a mesh")
