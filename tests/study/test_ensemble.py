@@ -101,6 +101,23 @@ def test_on_flat_ground_the_band_is_narrow_and_its_angle_holds_arccot_mu_while_s
                for t in _takeoffs(posed))
 
 
+def test_a_tilt_turns_theta_h_by_the_tilt_about_the_braked_axis_and_leaves_v_h():
+    # The y pair hops the cube along +x; a tilt of the ground by +a about y makes +x downhill:
+    # the same take-off against the terrain, seen from a vertical turned by a in its plane.
+    tilt = math.radians(0.05)
+    takeoffs = {}
+    for name, overrides in (("level", {}), ("+y", {ensemble.TILT_Y: tilt}), ("-y", {ensemble.TILT_Y: -tilt}),
+                            ("+x", {ensemble.TILT_X: tilt})):
+        built = member_scenario(FLAT, overrides)
+        takeoffs[name] = built.simulation.run(built.start_state(), built.brake, follow="takeoff").takeoff
+    # About x the vertical tips across the hop's plane: theta_h drops by a^2 tan(theta_h) / 2 only.
+    level = takeoffs["level"]
+    across = -0.5 * tilt**2 * math.tan(level.theta_h_rad)
+    for name, turn in (("+y", -tilt), ("-y", tilt), ("+x", across)):
+        assert takeoffs[name].theta_h_rad - level.theta_h_rad == pytest.approx(turn, abs=5e-4 * tilt), name
+        assert takeoffs[name].v_h_m_s == pytest.approx(level.v_h_m_s, rel=1e-6), name
+
+
 def test_hop_takeoff_ensemble_prints_the_central_takeoff_and_its_band(capsys):
     assert cli.main(["takeoff", "--ensemble", "4", "--seed", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -20,11 +20,13 @@ member, log-uniformly for the factors):
   it), and the placement decides the pose on rocks. So the tilt is the ground's, relative to
   the local vertical: gravity's direction is turned by the inverse of the tilt's rotation (the
   rotation vector (tilt_x, tilt_y, 0)) and the rover is placed at rest on the terrain under
-  it, which friction holds (tan 0.07 deg = 1.2e-3, far below any mu). theta_h is measured from
-  the local horizontal (``hop.up_direction``), so it moves by up to the tilt in the hop's
-  plane; on rocks the rest test weighs the tilted weight. Tilted uniform gravity only: the
-  two keys are no configuration keys (this module applies them), and ``run_ensemble`` refuses
-  ``gravity.model = point_mass``.
+  it, which friction holds (tan 0.07 deg = 1.2e-3, far below any mu); a positive tilt_y makes
+  +x downhill. theta_h is measured from the local horizontal (``hop.up_direction``), so it
+  moves by the tilt about the braked pair's axis (the default hop along +x: theta_h by
+  -tilt_y, v_h by 1e-7) and to second order by the other; on rocks the Coulomb rest test
+  weighs the tilted weight (the quasi-static tip of the placement takes gravity along -z).
+  Tilted uniform gravity only: the two keys are no configuration keys (this module applies
+  them), and ``run_ensemble`` refuses ``gravity.model = point_mass``.
 - ``contact.youngs_modulus_pa`` times a factor in 1/1.2 .. 1.2, ``contact.damping_n_s_m3`` in
   1/1.5 .. 1.5, ``contact.v_eps_m_s`` in 1/2 .. 2 (log-uniform);
 - ``integrator.rtol`` log-uniform in 1e-9 .. 1e-6, whatever the configured one.
