@@ -125,7 +125,7 @@ def test_controller_defaults_are_the_simulators_where_they_are_the_same_quantity
     ({"beta_trial_rad_s2": 0.0}, "beta_trial_rad_s2 = 0.0: must be a finite number > 0"),
     ({"g_m_s2": -1.0}, "g_m_s2 = -1.0: must be a finite number > 0"),
     ({"hop_timeout_s": math.inf}, "hop_timeout_s = inf: must be a finite number > 0"),
-    ({"method": "bogus"}, "method = 'bogus': must be one of paper, shooting"),
+    ({"method": "bogus"}, "method = 'bogus': must be one of paper, shooting, model"),
     ({"follow": "takeoff"}, "follow = 'takeoff': must be touchdown or rest"),
 ])
 def test_settings_out_of_range_are_one_line_naming_the_parameter(override, message):
@@ -134,7 +134,7 @@ def test_settings_out_of_range_are_one_line_naming_the_parameter(override, messa
 
 
 @pytest.mark.parametrize("method, target, match", [
-    ("bogus", 1.0, "available methods are paper, shooting"), ("paper", -1.0, "must be a finite number > 0"),
+    ("bogus", 1.0, "available methods are paper, shooting, model"), ("paper", -1.0, "must be a finite number > 0"),
     ("shooting", math.nan, "must be a finite number > 0"), ("paper", math.inf, "must be a finite number > 0"),
 ])
 def test_a_request_the_planner_cannot_take_is_refused_before_any_trial_hop(method, target, match):

@@ -67,6 +67,18 @@ def test_the_shooting_method_gives_eq_31s_beta_in_uniform_gravity(stack, process
     assert shooting["planned_heading"] == pytest.approx(paper["planned_heading"], abs=1e-9)
 
 
+def test_the_model_method_predicts_the_hop_and_lands_on_the_target(stack, processes):
+    # Flat ground: the controller's model (its default configuration, which is the simulator's)
+    # simulates candidate hops from the rover's state after the trial and picks the beta whose
+    # first touchdown is at the target; the simulator's real hop lands there. Within 1 %, where
+    # the paper's method is ~5 % short (the test above).
+    (plan,) = _client(stack, processes, "plan", "2.0", "execute", "using", "model")
+    assert plan["success"], plan["reason"]
+    assert plan["trial_hop_performed"]
+    assert plan["achieved_distance"] == pytest.approx(2.0, rel=0.01)
+    assert plan["beta"] == pytest.approx(plan["predicted_v_h"] / plan["k"], rel=0.2)
+
+
 def test_bad_requests_answer_false_with_a_reason_and_the_node_keeps_serving(stack, processes):
     replies = _client(stack, processes, "plan", "-1", "plan", "nan", "plan", "inf", "plan", "1e9",
                       "method", "bogus", "plan", "5e-324", "plan", "0.5")
@@ -110,6 +122,8 @@ def test_the_simulator_serves_its_names_with_reliable_streams_and_latched_events
     (CONTROLLER, ["-p", "g_m_s2:=-1.0"], "controller: g_m_s2 = -1.0: must be a finite number > 0"),
     (CONTROLLER, ["-p", "gravity.model:=point_mass", "-p", "gravity.body:=vesta"],
      "controller: gravity.body = 'vesta': must be none, kamooalewa, ryugu, bennu"),
+    (CONTROLLER, ["-p", "model_config:=/nonexistent.yaml"],
+     "controller: model_config = '/nonexistent.yaml': /nonexistent.yaml: cannot read"),
 ])
 def test_a_bad_parameter_at_start_is_one_line_naming_it_and_a_non_zero_exit(ros_env, processes, exe, args, message):
     proc = processes.start([exe, "--ros-args", *args], ros_env)

@@ -10,7 +10,11 @@ the ``method`` parameter): ``"paper"``, eq. 31 with the trial's theta_h and ``g_
 beta = v_h / k; or ``"shooting"``, the beta whose ballistic flight, integrated in the gravity
 field and frame the ``gravity.*`` parameters describe, lands at the target; it flies from where
 the rover rests, at the trial's take-off height, along the planned heading
-(``planner.choose_direction`` with ``planner.yaw_of`` of the rover's attitude). With
+(``planner.choose_direction`` with ``planner.yaw_of`` of the rover's attitude); or ``"model"``,
+the beta whose hop, simulated whole from the rover's state (``GetEntityState``) with the model
+that ``model_config`` names (a parameter file of the simulator's keys; empty: the defaults, the
+simulator's own), first touches down at the target, corrected by the trial
+(``strategy.model_predictor``, ``strategy.plan_model``). With
 ``execute`` it commands the real hop and reports the first-touchdown distance. A request it
 cannot meet comes back with success = false and the reason, and the node keeps serving. The
 studies play the same functions on the simulation directly (``strategy.play``).
@@ -23,7 +27,8 @@ simulator's configuration keys (``hop_sim.config``): ``gravity.model`` ("uniform
 along -z; or "point_mass"), ``gravity.body`` ("none", or a preset of
 ``hop_sim.model.gravity.BODIES``), ``gravity.gm_m3_s2``, ``gravity.radius_m``,
 ``gravity.spin_period_s`` and ``gravity.latitude_deg`` (90). Give the controller the
-simulator's gravity for the shooting planner to aim in the simulated field.
+simulator's gravity for the shooting planner to aim in the simulated field, and the simulator's
+parameter file as ``model_config`` for the model planner to predict the simulated hop.
 """
 
 from __future__ import annotations
@@ -44,9 +49,11 @@ from simulation_interfaces.msg import Result
 from simulation_interfaces.srv import GetEntityState
 
 from hop_sim import config, scenario
+from hop_sim.errors import ConfigError
 from hop_sim.control import strategy
 from hop_sim.control.planner import Calibration, PlanError, calibrate, choose_direction, yaw_of
 from hop_sim.control.settings import CONTROLLER_DEFAULTS, Settings
+from hop_sim.ros import standard
 from hop_sim.ros.names import EXECUTE_HOP, GET_ENTITY_STATE, PLAN_HOP
 from hop_sim.ros.node import reject_unknown_parameters, run_node
 
@@ -65,11 +72,18 @@ class ControllerNode(Node):
         gravity = {key: self.declare_parameter(key, config.DEFAULTS[key], dynamic).value for key in GRAVITY_KEYS}
         self.gravity = scenario.gravity_from_config(
             config.merge({**gravity, "gravity.g_m_s2": self.settings.g_m_s2}))
+        model_config = self.declare_parameter("model_config", "").value
+        # The model planner's simulation, built (and its configuration checked) now.
+        try:
+            self.model = scenario.build(config.load(model_config or None))
+        except ConfigError as exc:
+            raise ConfigError("model_config", model_config, str(exc)) from None
         reject_unknown_parameters(self)
         # Set by run_node at SIGINT / SIGTERM: a request waiting on the simulator answers then.
         self.stopping = threading.Event()
         group = ReentrantCallbackGroup()
         self.calibration: Calibration | None = None
+        self._trial_state = None           # where the model planner's own trial starts
         self._serve_lock = threading.Lock()
         # The rover's pose comes from the simulation standard's GetEntityState: the state at the
         # instant asked, not the last sample a subscription happened to have.
@@ -80,6 +94,19 @@ class ControllerNode(Node):
 
     def _pose(self) -> tuple[float, float, tuple[float, float, float, float]]:
         """The rover's (x, y) and attitude quaternion (x, y, z, w), from the simulator."""
+        pose = self._entity().pose
+        q = pose.orientation
+        return pose.position.x, pose.position.y, (q.x, q.y, q.z, q.w)
+
+    def _state(self):
+        """The rover's state vector (``sim.dynamics``) in the model's frame, from the simulator."""
+        try:
+            return standard.state_vector(self._entity(), self.model.simulation.gravity.spin_rad_s)
+        except standard.Refused as exc:
+            raise PlanError(f"{GET_ENTITY_STATE} gave a state the model cannot take: {exc}") from None
+
+    def _entity(self):
+        """The rover's EntityState, from the simulator's GetEntityState."""
         if not self.entity_client.wait_for_service(timeout_sec=10.0):
             raise PlanError(f"the simulator's {GET_ENTITY_STATE} service is not available")
         done = threading.Event()
@@ -90,9 +117,7 @@ class ControllerNode(Node):
         reply = future.result()
         if reply.result.result != Result.RESULT_OK:
             raise PlanError(f"{GET_ENTITY_STATE}: {reply.result.error_message}")
-        pose = reply.state.pose
-        q = pose.orientation
-        return pose.position.x, pose.position.y, (q.x, q.y, q.z, q.w)
+        return reply.state
 
     def _wait(self, done: threading.Event, timeout_s: float) -> bool:
         """Wait for ``done`` up to ``timeout_s``; raises PlanError when the controller is
@@ -149,6 +174,8 @@ class ControllerNode(Node):
             x, y, quaternion = self._pose()
             pair, sign, heading = choose_direction(request.heading, yaw_of(quaternion))
             if strategy.needs_trial(self.calibration, x, y, self.settings):
+                if method == "model":
+                    self._trial_state = self._state()
                 trial = self._hop(pair, sign, self.settings.beta_trial_rad_s2)
                 t = trial.takeoff
                 self.calibration = calibrate(t.v_h, self.settings.beta_trial_rad_s2, t.theta_h,
@@ -157,8 +184,14 @@ class ControllerNode(Node):
                 if trial.success:
                     # The rover now rests where the trial hop settled: the real hop starts there.
                     x, y = trial.settled.position.x, trial.settled.position.y
-            plan = strategy.plan(method, request.target_distance, self.calibration, self.gravity, self.settings,
-                                 heading, (x, y))
+            if method == "model":
+                state = self._state()
+                predict = strategy.model_predictor(self.model.simulation, state, pair, sign, self.settings,
+                                                   self.calibration, trial_state=self._trial_state)
+                plan = strategy.plan_model(request.target_distance, self.calibration, predict, self.settings)
+            else:
+                plan = strategy.plan(method, request.target_distance, self.calibration, self.gravity, self.settings,
+                                     heading, (x, y))
             response.beta, response.k = plan.beta_rad_s2, self.calibration.k_m_s
             response.predicted_v_h, response.predicted_theta_h = plan.v_h_m_s, plan.theta_h_rad
             response.predicted_flight_time, response.planned_heading = plan.flight_time_s, heading

@@ -5,7 +5,7 @@
   speed for a target is v_h = sqrt(d_h g / sin(2 theta_h)) with the trial's theta_h;
 - beta = v_h / k.
 
-Two methods give beta (``METHODS``): ``"paper"`` is eqs. 31 and 30 as the paper writes them,
+Three methods give beta (``METHODS``): ``"paper"`` is eqs. 31 and 30 as the paper writes them,
 with a given local g. ``"shooting"`` keeps eq. 30 and the trial's theta_h but replaces eq. 31:
 it integrates the centre of mass's ballistic flight in the actual gravity field and frame
 (``hop_sim.sim.ballistic``: point-mass gravity, Coriolis and centrifugal terms of the spinning
@@ -15,6 +15,8 @@ take-off velocity is k beta at theta_h above the plane perpendicular to the loca
 frame; the flight lands where the centre of mass comes back down to its take-off height (or to
 a given ``landing_height_m``) above the terrain plane, and the range is the horizontal distance
 from the take-off point. With uniform gravity and the take-off height, that is eq. 31 exactly.
+``"model"`` (``plan_hop_model``) finds the beta whose hop, as a model predicts it whole (the
+caller's: ``strategy.model_predictor``), first touches down at the target.
 
 Which way the rover hops follows from the wheel pair and the sign of its spin (see
 `hop_sim.model.flywheel`): braking a pair spinning along +axis turns the shell about +axis, so the
@@ -36,7 +38,7 @@ from hop_sim.model.gravity import GravityModel
 from hop_sim.sim.ballistic import effective_acceleration, fly
 from hop_sim.sim.hop import up_direction
 
-METHODS = ("paper", "shooting")
+METHODS = ("paper", "shooting", "model")
 
 # (body direction of the hop [rad], wheel pair, sign of omega_f0)
 BODY_DIRECTIONS = ((0.0, "y", 1.0), (0.5 * math.pi, "x", -1.0),

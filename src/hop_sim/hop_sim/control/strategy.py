@@ -119,7 +119,10 @@ def plan(method: str, target_m: float, calibration: Calibration, gravity: Gravit
          heading_rad: float, position_xy) -> Plan:
     """Beta for ``target_m`` by ``method`` of ``planner.METHODS``: eqs. 31 and 30
     (``plan_hop``, with ``settings.g_m_s2``) or shooting (``plan_hop_shooting`` in ``gravity``,
-    along ``heading_rad``, from ``position_xy`` at the calibration's take-off height)."""
+    along ``heading_rad``, from ``position_xy`` at the calibration's take-off height). The
+    ``model`` method needs a model of the hop: ``plan_model``."""
+    if method == "model":
+        raise PlanError("method = 'model' plans with a model of the hop: plan_model")
     if method == "shooting":
         return planner.plan_hop_shooting(target_m, calibration, gravity, settings.beta_max_rad_s2,
                                          settings.omega_f0_rad_s, settings.t_c_s, heading_rad,
@@ -129,15 +132,18 @@ def plan(method: str, target_m: float, calibration: Calibration, gravity: Gravit
 
 
 def model_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
-                    calibration: Calibration, hop_at=None):
+                    calibration: Calibration, hop_at=None, trial_state: np.ndarray | None = None):
     """``predict(beta) -> planner.Prediction | None`` for ``plan_hop_model``: the model's hop
     (``sim`` from ``state``, followed to its first touchdown) at ``beta`` times the trial's
     correction, the measured trial's k over the model's own trial's (``calibration`` is the
-    measured one). ``hop_at(beta, follow)``, when given, runs (and may cache) the model's hops."""
+    measured one; the model's trial starts from ``trial_state``, by default ``state``).
+    ``hop_at(beta, follow)``, when given, runs (and may cache) the model's hops from ``state``."""
     def run(beta: float, follow: str) -> Hop:
         return hop_at(beta, follow) if hop_at is not None else run_hop(sim, state, pair, sign, beta, settings, follow)
 
-    model_trial = _calibration(run(calibration.beta_trial_rad_s2, "takeoff"))
+    beta_trial = calibration.beta_trial_rad_s2
+    model_trial = _calibration(run(beta_trial, "takeoff") if trial_state is None else
+                               run_hop(sim, trial_state, pair, sign, beta_trial, settings, "takeoff"))
     ratio = calibration.k_m_s / model_trial.k_m_s
 
     def predict(beta: float) -> planner.Prediction | None:
