@@ -8,7 +8,8 @@ Run from the repository root, in the project's shell:
 
 Printed: the wall time of ``run_ensemble`` in this process (its first call: the fork server
 started and the workers' compiled kernels loaded from numba's cache; the central take-off
-run here while they start), the same run on one process for comparison, the wall time of
+run here while they start), the same run on this process alone, warm by then (kernels loaded,
+rock field built: what the pool's start costs against), the wall time of
 ``hop takeoff --ensemble N`` as a user runs it (a fresh interpreter, its imports included),
 and the band. Goal (issue 18): 32 members on a rock preset in <= 5 s on 2 cores.
 """
@@ -72,7 +73,7 @@ def quick() -> list[dict]:
     m = measure()
     return [figure(f"ensemble of {m['members']}, {m['preset']}, mu {m['mu']:g}, {m['workers']} workers",
                    m["pool_s"], "s", f"<= {GOAL_S:g}", m["pool_s"] <= GOAL_S),
-            figure("  the same on one process", m["serial_s"], "s"),
+            figure("  the same on this process alone, warm", m["serial_s"], "s"),
             figure("  hop takeoff --ensemble, imports included", m["cli_s"], "s"),
             figure("  v_h 5-95 % band, width", m["v_h_band_pct"][1] - m["v_h_band_pct"][0], "%")]
 
@@ -88,7 +89,8 @@ def main() -> int:
     print(f"ensemble of {m['members']} on {m['preset']} (mu = {m['mu']:g}), {m['took_off']} took off")
     print(f"  run_ensemble on {m['workers']} workers, pool start included: {m['pool_s']:.2f} s "
           f"(goal <= {GOAL_S:g} s: {'met' if m['pool_s'] <= GOAL_S else 'NOT met'})")
-    print(f"  on one process: {m['serial_s']:.2f} s; the same take-offs: {m['same_as_pool']}")
+    print(f"  on this process alone, warm (kernels loaded, terrain built): {m['serial_s']:.2f} s; "
+          f"the same take-offs: {m['same_as_pool']}")
     print(f"  hop takeoff --ensemble {m['members']}, a fresh interpreter: {m['cli_s']:.2f} s")
     print(f"  band 5-95 %: v_h {m['v_h_band_pct'][0]:+.2f} % .. {m['v_h_band_pct'][1]:+.2f} %, theta_h "
           f"{m['theta_h_band_deg'][0]:+.3f} .. {m['theta_h_band_deg'][1]:+.3f} deg, t {m['t_band_pct'][0]:+.2f} % .. "
