@@ -174,6 +174,9 @@ def _takeoff_ensemble(args: argparse.Namespace, cfg: dict) -> int:
     except (SimulationError, BrokenProcessPool) as exc:  # no rest at the start; a worker died
         print(f"error: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"hop: takeoff --ensemble {args.ensemble}: interrupted", file=sys.stderr)
+        return 130
     central = ensemble.central
     summary: dict = {"ok": central.takeoff is not None, "error": central.error, "terrain": cfg["terrain.preset"],
                      "mu": cfg["contact.friction_mu"], "rhs_evaluations": central.rhs_evaluations}

@@ -45,6 +45,7 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass
@@ -234,12 +235,17 @@ class Ensemble:
                 "quantiles": list(_QUANTILES), "band": bands, "members": members}
 
 
+def _ignore_interrupts() -> None:
+    """A worker leaves Ctrl-C to the process that started it, which stops the pool."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _pool(workers: int) -> ProcessPoolExecutor:
     """``workers`` processes forked from a server that has imported this module (and so numpy,
     scipy and numba) once; each loads the compiled kernels from numba's disk cache."""
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload([__name__])
-    return ProcessPoolExecutor(workers, mp_context=context)
+    return ProcessPoolExecutor(workers, mp_context=context, initializer=_ignore_interrupts)
 
 
 def _pooled(cfg: dict[str, Any], built: scenario.Scenario, members: list[dict[str, float]],
@@ -257,16 +263,16 @@ def _pooled(cfg: dict[str, Any], built: scenario.Scenario, members: list[dict[st
         submit.start()
         try:
             central = _run(built, {})
-        except BaseException:
+            submit.join()
+            here = {}
+            for i in reversed(range(len(members))):
+                if futures[i].cancel():  # not yet handed to a worker
+                    here[i] = _member_takeoff(cfg, members[i])
+            return central, [here[i] if i in here else f.result() for i, f in enumerate(futures)]
+        except BaseException:  # a central take-off that raised, or Ctrl-C: the members left are not run
             submit.join()
             pool.shutdown(cancel_futures=True)
             raise
-        submit.join()
-        here = {}
-        for i in reversed(range(len(members))):
-            if futures[i].cancel():  # not yet handed to a worker
-                here[i] = _member_takeoff(cfg, members[i])
-        return central, [here[i] if i in here else f.result() for i, f in enumerate(futures)]
 
 
 def run_ensemble(cfg: dict[str, Any], n: int, seed: int = 0, workers: int | None = None,
