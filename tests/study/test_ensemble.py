@@ -67,6 +67,19 @@ def test_the_band_contains_the_unperturbed_takeoff(cfg):
             assert band.contains(central), name
 
 
+def test_a_member_that_cannot_run_is_reported_and_the_band_is_of_the_others():
+    # 0.3 mm inside the edge of the rock field's plane (|x| <= 1 m - hull radius): the members
+    # drawn further out are off the terrain, the others take off.
+    limit = 1.0 - math.sqrt(3.0) * 0.1
+    cfg = {**ROCKS, "start.x_m": limit - 3e-4}
+    result = run_ensemble(cfg, 6, seed=0, workers=1)
+    off = [m.overrides["start.x_m"] > limit for m in result.members]
+    assert 0 < sum(off) < 6 and result.central.takeoff is not None
+    assert [m.takeoff is None for m in result.members] == off
+    assert all("start.x_m" in m.error and "off the terrain" in m.error for m, o in zip(result.members, off) if o)
+    assert result.bands["v_h_m_s"].max == max(m.takeoff.v_h_m_s for m in result.took_off)
+
+
 def test_on_flat_ground_the_band_is_narrow_and_its_angle_holds_arccot_mu_while_sliding():
     # The bound, perturbation by perturbation, for the paper's take-off on flat ground (mu =
     # 0.45, where the cube's edge slides through the take-off: docs/physics.md, eq. 21):
