@@ -91,6 +91,9 @@ kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/model/overlap.py" "$root/src/h
   "$root/tools/warm_kernels.py" "$venv/.hop-requirements")"
 if [ "$(cat "$venv/.hop-kernels" 2>/dev/null)" != "$kernel_hash" ]; then
   echo "setup: compiling the contact and dynamics kernels (Numba, once)"
+  # Numba checks a cached kernel against its own file only, not against the kernels it calls
+  # from other files: a changed kernel source drops every cached kernel.
+  find "$root/src/hop_sim/hop_sim" -name '*.nbi' -delete -o -name '*.nbc' -delete
   PYTHONPATH="$root/src/hop_sim${PYTHONPATH:+:$PYTHONPATH}" "$venv/bin/python" "$root/tools/warm_kernels.py" >>"$log" 2>&1 \
     || fail "could not compile the contact kernels: $(tail -n 1 "$log" | cut -c1-200) (full log: $log)"
   echo "$kernel_hash" > "$venv/.hop-kernels"

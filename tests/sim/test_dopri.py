@@ -131,3 +131,35 @@ def test_rk45_is_a_choice_of_the_integrator_and_a_misspelt_one_is_refused():
     assert "RK45" in integrate_module._SOLVERS
     with pytest.raises(config.ConfigError, match="must be LSODA, BDF, Radau or RK45"):
         scenario.build(config.load(overrides=["integrator.method=rk45"]))
+
+
+def test_a_backward_or_empty_stretch_is_stepped_by_scipy():
+    # The compiled loop steps forward only; trajectory() may be asked to go back in time.
+    sc = scenario.build(config.load(overrides=["integrator.method=RK45"]))
+    sim = sc.simulation
+    t, y = sim.trajectory(sc.start_state(), 0.01, sc.brake)
+    back_t, back_y = sim.trajectory(y[:, -1], 0.0, sc.brake, t0=0.01)
+    assert back_t[-1] == 0.0 and len(back_t) > 2
+    assert np.max(np.abs(back_y[0:3, -1] - sc.start_state()[0:3])) < 1e-9
+    still_t, _ = sim.trajectory(sc.start_state(), 0.0)
+    assert list(still_t) == [0.0, 0.0]
+
+
+def test_a_stage_the_python_route_cannot_help_ends_the_segment_with_a_reason(monkeypatch):
+    # On a fresh terrain the compiled loop meets rocks not built yet; a Python route that builds
+    # nothing would have it retry the same stage for ever.
+    from hop_sim.errors import SimulationError
+    overrides = ["terrain.preset=rocks_5_6cm", "contact.friction_mu=0.75", "integrator.method=RK45"]
+    start = scenario.build(config.load(overrides=overrides)).rest_at(-0.3220686343904622, -0.530787377351464, 0.0)
+    fresh = scenario.build(config.load(overrides=overrides))
+    sim = fresh.simulation
+    real = hop_module.right_hand_side
+
+    def stuck(*arguments, **keywords):
+        fun = real(*arguments, **keywords)
+        fun.python_route = lambda _t, _y: None
+        return fun
+    monkeypatch.setattr(hop_module, "right_hand_side", stuck)
+    result = sim.run(start, fresh.brake, follow="takeoff")
+    assert not result.ok
+    assert "the compiled right-hand side cannot be evaluated where the Python route can" in result.error

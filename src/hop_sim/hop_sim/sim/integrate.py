@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from scipy.integrate import BDF, LSODA, RK45, Radau
 from scipy.optimize import brentq
 
+from hop_sim.errors import SimulationError
 from hop_sim.sim import dopri
 
 __all__ = ["Stretch", "integrate"]
@@ -59,9 +60,9 @@ def integrate(fun: Callable[[float, NDArray[np.float64]], NDArray[np.float64]], 
     with a ``sign`` attribute, a function of ``(t, y)`` whose value has the event's sign
     (negative, zero or positive exactly when the event's value is), is tested by it at the
     steps' ends: the test reads only signs; the roots are the event's own. For ``RK45``, a
-    compiled ``fun`` and no event or the gap alone (an event with a ``kernel``), the steps are
-    compiled (``_compiled``)."""
-    if (method == "RK45" and getattr(fun, "compiled", None) is not None
+    compiled ``fun``, a forward stretch and no event or the gap alone (an event with a
+    ``kernel``), the steps are compiled (``_compiled``)."""
+    if (method == "RK45" and getattr(fun, "compiled", None) is not None and t_end > t0
             and (not events or (len(events) == 1 and getattr(events[0], "kernel", None) is not None))):
         return _compiled(fun, t0, t_end, y0, rtol, atol, max_step, events[0] if events else None)
     solver = _SOLVERS[method](fun, t0, y0, t_end, rtol=rtol, atol=atol, max_step=max_step)
@@ -108,6 +109,7 @@ def _compiled(fun, t0: float, t_end: float, y0: NDArray[np.float64], rtol: float
     """``integrate`` for ``RK45`` with its steps in compiled code (``dopri.advance``), started
     as scipy's ``RK45`` starts (its first derivative and initial step, from Python)."""
     start = RK45(fun, t0, y0, t_end, rtol=rtol, atol=atol, max_step=max_step)
+    t0, t_end, max_step, rtol = float(t0), float(t_end), float(max_step), float(start.rtol)
     # With no event the loop tests no sign: any hull and flat ground's (no) arguments do.
     hull, arguments = event.kernel(y0) if event is not None else (np.zeros((1, 3)), ())
     direction = float(getattr(event, "direction", 0.0))
@@ -117,6 +119,7 @@ def _compiled(fun, t0: float, t_end: float, y0: NDArray[np.float64], rtol: float
     t, y, f, h_abs, rejected = t0, start.y, start.f, start.h_abs, False
     g = event(t0, y0) if event is not None else 0.0
     ts, ys = [np.array([t0])], [np.asarray(y0, dtype=float)[:, None]]
+    missed = None
     while True:
         left = fun.budget - fun.evaluations.count + 1
         chunk = min(left, 32) if fun.evaluations.interrupted is not None else left
@@ -127,7 +130,13 @@ def _compiled(fun, t0: float, t_end: float, y0: NDArray[np.float64], rtol: float
         ys.append(buffer_y[:written].T.copy())
         fun.account(used, t)
         if status == dopri.MISSING:
-            fun.python_route(at_t, at_y)       # builds the rocks the stage needs, or names the failure
+            # The Python route builds the rocks the stage needs, or names the failure; the same
+            # stage missed twice means it built nothing the compiled route lacked.
+            if missed == (t, at_t):
+                raise SimulationError(f"at t = {at_t:.6g} s the compiled right-hand side cannot be evaluated "
+                                      "where the Python route can")
+            missed = (t, at_t)
+            fun.python_route(at_t, at_y)
         elif status == dopri.EVENT:
             sol = dopri.dense(t_old, t, y_old, K)
             _, root = _first_root([event], [0], sol, t_old, t)
