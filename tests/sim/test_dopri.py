@@ -148,7 +148,6 @@ def test_a_backward_or_empty_stretch_is_stepped_by_scipy():
 def test_a_stage_the_python_route_cannot_help_ends_the_segment_with_a_reason(monkeypatch):
     # On a fresh terrain the compiled loop meets rocks not built yet; a Python route that builds
     # nothing would have it retry the same stage for ever.
-    from hop_sim.errors import SimulationError
     overrides = ["terrain.preset=rocks_5_6cm", "contact.friction_mu=0.75", "integrator.method=RK45"]
     start = scenario.build(config.load(overrides=overrides)).rest_at(-0.3220686343904622, -0.530787377351464, 0.0)
     fresh = scenario.build(config.load(overrides=overrides))
