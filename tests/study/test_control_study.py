@@ -153,12 +153,13 @@ def test_control_block_and_analysis_come_together(tmp_path):
         load_study(path)
 
 
-@pytest.mark.parametrize("name", ["control", "control_full"])
-def test_shipped_control_studies_are_valid(name):
+@pytest.mark.parametrize("name, methods", [("control", {"flat", "paper", "repeated", "shooting", "model"}),
+                                           ("control_full", {"flat", "paper", "repeated", "shooting"})])
+def test_shipped_control_studies_are_valid(name, methods):
     s = load_study(STUDIES / f"{name}.yaml")
     assert s.name == name and all(p.analysis == "control" for p in s.parts)
     targets = {r.control["target_m"] for r in s.runs}
     assert min(targets) == 0.5 and max(targets) == 10.0
-    assert {r.control["method"] for r in s.runs} == {"flat", "paper", "repeated", "shooting"}
+    assert {r.control["method"] for r in s.runs} == methods
     assert {"flat", "rocks_1_2cm", "rocks_11_12cm"} <= {r.terrain for r in s.runs}
     assert all(r.control["beta_trial_rad_s2"] == 20.0 for r in s.runs)
