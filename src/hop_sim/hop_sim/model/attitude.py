@@ -101,6 +101,17 @@ def _rotation(q):
 
 
 @nb.njit(cache=True, nogil=True)
+def _quat_product(a, b):
+    """``quat_multiply`` of two quaternions (4,), term for term (compiled, for kernels)."""
+    ax, ay, az, aw = a[0], a[1], a[2], a[3]
+    bx, by, bz, bw = b[0], b[1], b[2], b[3]
+    return np.array([aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw,
+                     aw * bw - ax * bx - ay * by - az * bz])
+
+
+@nb.njit(cache=True, nogil=True)
 def _quat_rate(q, omega):
     """``quat_derivative`` (compiled)."""
     x, y, z, w = q[0], q[1], q[2], q[3]

@@ -354,7 +354,7 @@ class HopSimulation:
         if sign_arguments is not None:
             # The rover's hull and the terrain's arguments for a compiled sign test (``dopri``).
             hull = np.ascontiguousarray(self.model.hull_vertices, dtype=float)
-            gap_event.kernel = lambda _yy: (hull, sign_arguments(hull))
+            gap_event.kernel = (hull, sign_arguments(hull))
 
         def apex_event(_t, yy):
             return float(yy[3:6] @ up_direction(self.gravity, yy[0:3]))

@@ -14,7 +14,7 @@ take-off of some 600 steps is a tenth of the run.
 
 ``RK45`` (Dormand-Prince 5(4), scipy's) where the right-hand side is compiled
 (``rhs.right_hand_side``'s ``fun.compiled``) and the gap is the only event (its compiled sign:
-``event.kernel``): the steps are taken in compiled code (``dopri.advance``), the same method
+``event.kernel``, the rover's hull vertices and the terrain's ``gap_sign_arguments``): the steps are taken in compiled code (``dopri.advance``), the same method
 and step control as scipy's ``RK45``, with no Python per step; elsewhere scipy's ``RK45``.
 """
 
@@ -111,7 +111,7 @@ def _compiled(fun, t0: float, t_end: float, y0: NDArray[np.float64], rtol: float
     start = RK45(fun, t0, y0, t_end, rtol=rtol, atol=atol, max_step=max_step)
     t0, t_end, max_step, rtol = float(t0), float(t_end), float(max_step), float(start.rtol)
     # With no event the loop tests no sign: any hull and flat ground's (no) arguments do.
-    hull, arguments = event.kernel(y0) if event is not None else (np.zeros((1, 3)), ())
+    hull, arguments = event.kernel if event is not None else (np.zeros((1, 3)), ())
     direction = float(getattr(event, "direction", 0.0))
     tolerance = np.ascontiguousarray(np.broadcast_to(start.atol, y0.shape), dtype=float)
     n = y0.shape[0]

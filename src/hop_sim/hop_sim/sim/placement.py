@@ -22,7 +22,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from hop_sim.config import is_number
 from hop_sim.errors import ConfigError
-from hop_sim.model.attitude import _rotation, quat_from_rotvec, quat_multiply, rotation_matrix
+from hop_sim.model.attitude import _quat_product, _rotation, quat_from_rotvec, quat_multiply, rotation_matrix
 from hop_sim.model.geometry import unit
 from hop_sim.model.separation import gap_of
 from hop_sim.sim.ballistic import effective_acceleration
@@ -278,12 +278,7 @@ def _turned(phi, axis, point, lifted):
     for a in range(3):
         out[a] = point[a] + (rot[a, 0] * (lifted[0] - point[0]) + rot[a, 1] * (lifted[1] - point[1])
                              + rot[a, 2] * (lifted[2] - point[2]))
-    ax, ay, az, aw = turn[0], turn[1], turn[2], turn[3]
-    bx, by, bz, bw = lifted[6], lifted[7], lifted[8], lifted[9]
-    out[6] = aw * bx + ax * bw + ay * bz - az * by
-    out[7] = aw * by - ax * bz + ay * bw + az * bx
-    out[8] = aw * bz + ax * by - ay * bx + az * bw
-    out[9] = aw * bw - ax * bx - ay * by - az * bz
+    out[6:10] = _quat_product(turn, lifted[6:10])
     return out
 
 
