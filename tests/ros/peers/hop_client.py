@@ -15,7 +15,7 @@ import time
 
 import rclpy
 from hop_msgs.action import ExecuteHop
-from hop_msgs.msg import BrakeCommand, RoverState
+from hop_msgs.msg import BrakeCommand, RoverState, TakeoffEvent
 from rclpy.action import ActionClient
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -25,6 +25,7 @@ from simulation_interfaces.srv import (GetEntityState, ResetSimulation, SetEntit
                                        StepSimulation)
 
 STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+EVENT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def stamp(msg) -> float:
@@ -36,7 +37,9 @@ class Client(Node):
         super().__init__("hop_client")
         self.states: list[tuple[float, float, int]] = []   # (wall, sim, phase)
         self.lock = threading.Lock()
+        self.took_off = threading.Event()
         self.create_subscription(RoverState, "/rover/state", self._on_state, STATE_QOS)
+        self.create_subscription(TakeoffEvent, "/hop/takeoff", lambda _msg: self.took_off.set(), EVENT_QOS)
         self.action = ActionClient(self, ExecuteHop, "/simulator/execute_hop")
         self.reset = self.create_client(ResetSimulation, "/simulator/reset_simulation")
         self.entity = self.create_client(GetEntityState, "/simulator/get_entity_state")
@@ -158,6 +161,10 @@ def set_in_flight(node: Client) -> None:
     handle, _ = send(node, lambda msg: flying.set() if msg.feedback.phase == RoverState.PHASE_FLIGHT else None)
     if not flying.wait(timeout=60.0):
         raise SystemExit("the hop never reached its flight")
+    # The rover leaves the ground before the take-off is confirmed (by the flight that follows):
+    # the state is replaced only once the take-off event is out, so the hop has one to report.
+    if not node.took_off.wait(timeout=60.0):
+        raise SystemExit("the hop's take-off event never came")
     # Paused in flight, so that what follows the new state can be checked step by step.
     pause = SetSimulationState.Request()
     pause.state.state = SimulationState.STATE_PAUSED
