@@ -79,6 +79,29 @@ def test_the_model_method_predicts_the_hop_and_lands_on_the_target(stack, proces
     assert plan["beta"] == pytest.approx(plan["predicted_v_h"] / plan["k"], rel=0.2)
 
 
+def test_aimed_at_the_rest_point_the_model_predicts_it_with_a_band(stack, processes):
+    # Flat ground, 1 m to the rest point: the plan's ensemble (12 perturbed models, each
+    # corrected by the trial) predicts a median rest point and a 5-95 % band of its distance;
+    # the executed hop reports where it came to rest (and its first touchdown, nearer than the
+    # target). A touchdown-aimed plan predicts no rest,
+    # and aim "rest" with a planner that has no model of the hop is refused before any hop.
+    rest, touchdown, refused, bogus = _client(stack, processes, "plan", "1.0", "execute", "using", "model", "aim", "rest",
+                                              "plan", "1.0", "using", "model", "plan", "1.0", "aim", "rest",
+                                              "plan", "1.0", "using", "model", "aim", "roll")
+    assert rest["success"], rest["reason"]
+    low, high = rest["predicted_rest_band"]
+    assert 0.0 < low < rest["predicted_rest_distance"] < high
+    assert rest["predicted_rest_distance"] == pytest.approx(1.0, rel=0.35)
+    assert math.isfinite(rest["predicted_rest"][0]) and math.isfinite(rest["predicted_rest"][1])
+    # Where the real hop rests is one draw of what the band describes (how often it falls inside
+    # is measured by the control study's model_rest runs, not by one hop).
+    assert rest["achieved_rest_distance"] != "nan" and rest["achieved_rest_distance"] > 0.0
+    assert rest["achieved_distance"] < 1.0
+    assert touchdown["success"] and touchdown["predicted_rest_distance"] == "nan"
+    assert not refused["success"] and "aim = 'rest' needs method = 'model'" in refused["reason"]
+    assert not bogus["success"] and "aim = 'roll': must be touchdown or rest" in bogus["reason"]
+
+
 def test_bad_requests_answer_false_with_a_reason_and_the_node_keeps_serving(stack, processes):
     replies = _client(stack, processes, "plan", "-1", "plan", "nan", "plan", "inf", "plan", "1e9",
                       "method", "bogus", "plan", "5e-324", "plan", "0.5")

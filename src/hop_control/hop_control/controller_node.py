@@ -14,8 +14,13 @@ the rover rests, at the trial's take-off height, along the planned heading
 the beta whose hop, simulated whole from the rover's state (``GetEntityState``) with the model
 that ``model_config`` names (a parameter file of the simulator's keys; empty: the defaults, the
 simulator's own), first touches down at the target, corrected by the trial
-(``strategy.model_predictor``, ``strategy.plan_model``). With
-``execute`` it commands the real hop and reports the first-touchdown distance. A request it
+(``strategy.model_predictor``, ``strategy.plan_model``). The request's ``aim`` is the first
+touchdown (empty: the same) or, with ``"model"``, the rest point: then the beta is the one whose
+ensemble of perturbed models (``strategy.RestUncertainty``) puts its median rest distance at the
+target (``strategy.rest_predictor``, ``strategy.plan_rest``), and the response gives that median
+rest point with the ensemble's 5-95 % band of the distance. With ``execute`` it commands the
+real hop and reports its first-touchdown distance and, when it came to rest, its rest distance.
+A request it
 cannot meet comes back with success = false and the reason, and the node keeps serving. The
 studies play the same functions on the simulation directly (``strategy.play``).
 
@@ -162,7 +167,10 @@ class ControllerNode(Node):
         return result
 
     def _plan(self, request: PlanHop.Request, response: PlanHop.Response) -> PlanHop.Response:
-        response.achieved_distance = math.nan
+        response.achieved_distance = response.achieved_rest_distance = math.nan
+        response.predicted_rest_distance = math.nan
+        response.predicted_rest_distance_low = response.predicted_rest_distance_high = math.nan
+        response.predicted_rest.x = response.predicted_rest.y = response.predicted_rest.z = math.nan
         if not self._serve_lock.acquire(blocking=False):
             response.success, response.reason = False, f"busy with another {PLAN_HOP} request"
             return response
@@ -171,6 +179,7 @@ class ControllerNode(Node):
             self.get_logger().info(f"{PLAN_HOP}: {request.target_distance!r} m by {method}"
                                    f"{', executing' if request.execute else ''}")
             strategy.check_request(method, request.target_distance)
+            aim = strategy.check_aim(request.aim, method)
             x, y, quaternion = self._pose()
             pair, sign, heading = choose_direction(request.heading, yaw_of(quaternion))
             if strategy.needs_trial(self.calibration, x, y, self.settings):
@@ -188,7 +197,16 @@ class ControllerNode(Node):
                 state = self._state()
                 predict = strategy.model_predictor(self.model.simulation, state, pair, sign, self.settings,
                                                    self.calibration, trial_state=self._trial_state)
-                plan = strategy.plan_model(request.target_distance, self.calibration, predict, self.settings)
+                if aim == "rest":
+                    rest_of = strategy.rest_predictor(self.model.simulation, state, pair, sign, self.settings,
+                                                      self.calibration, trial_state=self._trial_state)
+                    plan, rest = strategy.plan_rest(request.target_distance, self.calibration, predict, rest_of,
+                                                    self.settings)
+                    response.predicted_rest_distance = rest.median_m
+                    response.predicted_rest_distance_low, response.predicted_rest_distance_high = rest.band_m
+                    response.predicted_rest.x, response.predicted_rest.y, response.predicted_rest.z = rest.point
+                else:
+                    plan = strategy.plan_model(request.target_distance, self.calibration, predict, self.settings)
             else:
                 plan = strategy.plan(method, request.target_distance, self.calibration, self.gravity, self.settings,
                                      heading, (x, y))
@@ -198,6 +216,8 @@ class ControllerNode(Node):
             if request.execute:
                 real = self._hop(pair, sign, plan.beta_rad_s2)
                 response.achieved_distance = real.touchdown.distance
+                if real.success:
+                    response.achieved_rest_distance = real.settled.distance
             response.success = True
         except PlanError as exc:
             response.success, response.reason = False, str(exc)

@@ -52,7 +52,11 @@ def call(node: Node, client, request: PlanHop.Request) -> dict:
     return {"success": r.success, "reason": r.reason, "beta": r.beta, "k": r.k,
             "predicted_v_h": r.predicted_v_h, "predicted_theta_h": r.predicted_theta_h,
             "predicted_flight_time": r.predicted_flight_time, "trial_hop_performed": r.trial_hop_performed,
-            "achieved_distance": _nan_safe(r.achieved_distance), "planned_heading": r.planned_heading}
+            "achieved_distance": _nan_safe(r.achieved_distance), "planned_heading": r.planned_heading,
+            "predicted_rest_distance": _nan_safe(r.predicted_rest_distance),
+            "predicted_rest_band": [_nan_safe(r.predicted_rest_distance_low), _nan_safe(r.predicted_rest_distance_high)],
+            "predicted_rest": [_nan_safe(r.predicted_rest.x), _nan_safe(r.predicted_rest.y)],
+            "achieved_rest_distance": _nan_safe(r.achieved_rest_distance)}
 
 
 def main(argv: list[str]) -> None:
@@ -87,6 +91,9 @@ def main(argv: list[str]) -> None:
                     i += 1
                 if i < len(argv) and argv[i] == "using":
                     request.method = argv[i + 1]
+                    i += 2
+                if i < len(argv) and argv[i] == "aim":
+                    request.aim = argv[i + 1]
                     i += 2
             elif word == "method":
                 request = PlanHop.Request(target_distance=1.0, method=argv[i + 1])

@@ -6,7 +6,7 @@ both call, so a study measures the node's code: ``check_request`` (before a tria
 ``planner.yaw_of`` (which way to hop), ``planner.calibrate`` (eq. 30 from the trial's take-off)
 and ``plan`` (beta by eq. 31 or by shooting). The node sends the hops through the simulator's
 action; ``play`` runs them on a ``hop_sim.sim.hop.HopSimulation`` directly, for studies
-(``hop study`` with ``analysis: control``). It knows four ways to choose beta for a target
+(``hop study`` with ``analysis: control``). It knows these ways to choose beta for a target
 (``METHODS``):
 
 - ``flat``: no trial hop; k and theta_h from a trial hop on flat ground (a calibration made
@@ -23,7 +23,9 @@ action; ``play`` runs them on a ``hop_sim.sim.hop.HopSimulation`` directly, for 
   trial: a rover whose trial gave k below the model's trial is taken to brake as the model
   would at beta scaled by that ratio. In a study the model is the simulation itself, so the
   correction is 1 and the method measures the best a model-based planner can do when it knows
-  the rover, its contact and the terrain: what remains is root-finding and chaos in beta.
+  the rover, its contact and the terrain: what remains is root-finding and chaos in beta;
+- ``model_rest``: the model planner aimed at the rest point (below), the ``/plan_hop``
+  request with ``method: model`` and ``aim: rest``.
 
 Every hop starts from the same state (the rover at rest at its start): the trial hop's rover is
 put back. The paper's strategy assumes that the trial's take-off is representative of the spot
@@ -32,10 +34,43 @@ the planner), and makes the methods' hops paired: same spot, same heading. The n
 hops again from where the trial came to rest, a different spot whenever the trial moved the
 rover; that adds the spot-to-spot scatter of the take-off, which the positions of a study
 already sample.
+
+Aiming at the rest point (``aim: rest``, ``plan_rest``; the study's method ``model_rest``).
+
+Where the rover comes to rest is not a function a planner can invert: after its first touchdown
+it bounces 60-130 times on the elastic layer, and the rest point jumps by metres for changes of
+beta below 1 % (docs/control.md). It is a distribution, over beta and over what the model does
+not know. So the rest is predicted by an ensemble (``RestUncertainty``), and the plan puts the
+ensemble's median rest distance on the target.
+
+The uncertainty model: each member is the planner's model with three contact parameters the
+rover cannot measure on board multiplied by factors drawn log-uniformly and independently:
+the friction coefficient ``contact.friction_mu`` in 1/1.2 .. 1.2, the damping
+``contact.damping_n_s_m3`` in 1/1.5 .. 1.5 and the regularisation speed ``contact.v_eps_m_s``
+in 1/2 .. 2 (the bands of the take-off ensemble, ``hop_sim.study.ensemble``, with friction
+added: it decides how far the rover rolls). None of them moves a resting state (zero velocity),
+so every member starts from the rover's state as it is. Each member is corrected by the trial
+hop as the model planner corrects its single model (``strategy.model_predictor``): the member's
+own trial at ``beta_trial`` from where the real trial started gives its k, and the member brakes
+at beta times the measured k over that one. What the trial tells about the contact (a friction
+that changes k) therefore leaves the take-off; what stays uncertain is the bounce and roll.
+Not in the ensemble: the terrain beyond the spot. The model's terrain is the one it has, and on
+a rock preset (2 m square) hops longer than about a metre come to rest on the flat plane around
+it, which the model knows.
+
+Member i draws from ``numpy.random.default_rng([seed, i])``: reproducible for a seed, and the
+first members of a larger ensemble are those of a smaller one.
+
+How the median is put on the target (``plan_rest``): the median rest distance grows with the
+first touchdown's distance, smoothly, while each member's rest does not. The model planner aims
+the first touchdown at the target, the ensemble at that beta gives a median rest, and the aim is
+scaled by target / median; a few rounds of that, and the plan whose median came nearest is the
+one reported. Distances are horizontal, from the take-off point, as the first touchdown's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -49,7 +84,7 @@ from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import GravityModel
 from hop_sim.sim.hop import HopResult, HopSimulation
 
-METHODS = ("flat", "paper", "repeated", "shooting", "model")
+METHODS = ("flat", "paper", "repeated", "shooting", "model", "model_rest")
 
 
 @dataclass(frozen=True)
@@ -63,7 +98,8 @@ class Hop:
 class Outcome:
     """One method's hop to one target. ``calibration``: what the plan used; ``plan``; ``hop``:
     the hop executed (the second one for ``repeated``, whose first is ``first``). ``error``:
-    why there is no hop (a refused plan, a trial or hop that failed)."""
+    why there is no hop (a refused plan, a trial or hop that failed). ``rest``: the rest
+    ensemble's prediction at the plan's beta (``model_rest`` only)."""
 
     method: str
     target_m: float
@@ -73,6 +109,7 @@ class Outcome:
     first: Hop | None = None
     plan_wall_time_s: float = 0.0
     error: str | None = None
+    rest: RestPrediction | None = None
 
 
 def run_hop(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, beta: float, settings: Settings,
@@ -166,16 +203,156 @@ def plan_model(target_m: float, calibration: Calibration, predict, settings: Set
                                   settings.t_c_s)
 
 
+AIMS = ("touchdown", "rest")
+
+
+@dataclass(frozen=True)
+class RestUncertainty:
+    """The rest ensemble: ``members`` perturbed models (module docstring), each factor drawn
+    log-uniformly in 1/f .. f."""
+
+    members: int = 12
+    seed: int = 0
+    friction_factor: float = 1.2
+    damping_factor: float = 1.5
+    v_eps_factor: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.members, int) and self.members >= 2):
+            raise PlanError(f"rest ensemble members = {self.members!r}: must be an integer >= 2")
+        for name in ("friction_factor", "damping_factor", "v_eps_factor"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 1.0):
+                raise PlanError(f"rest ensemble {name} = {value!r}: must be a finite number >= 1")
+
+
+def member_simulations(sim: HopSimulation, uncertainty: RestUncertainty) -> list[HopSimulation]:
+    """The ensemble's perturbed models of ``sim`` (module docstring)."""
+    def factor(rng: np.random.Generator, f: float) -> float:
+        return float(np.exp(rng.uniform(-math.log(f), math.log(f))))
+
+    members = []
+    for i in range(uncertainty.members):
+        rng = np.random.default_rng([uncertainty.seed, i])
+        c = sim.contact
+        contact = dataclasses.replace(
+            c, friction_mu=c.friction_mu * factor(rng, uncertainty.friction_factor),
+            damping_n_s_m3=c.damping_n_s_m3 * factor(rng, uncertainty.damping_factor),
+            v_eps_m_s=c.v_eps_m_s * factor(rng, uncertainty.v_eps_factor))
+        members.append(HopSimulation(sim.model, contact, sim.terrain, sim.gravity, sim.integrator, sim.hop))
+    return members
+
+
+@dataclass(frozen=True)
+class RestPrediction:
+    """The ensemble's hops at ``beta_rad_s2``: per member that came to rest, its first-touchdown
+    and rest distances (m) and rest point (x, y, z in the terrain frame); ``unsettled``: members
+    that did not take off, touch down or come to rest within the hop's time limit."""
+
+    beta_rad_s2: float
+    touchdown_m: tuple[float, ...]
+    rest_m: tuple[float, ...]
+    rest_points: tuple[tuple[float, float, float], ...]
+    unsettled: int
+
+    @property
+    def median_m(self) -> float:
+        return float(np.median(self.rest_m))
+
+    @property
+    def band_m(self) -> tuple[float, float]:
+        """The 5 % and 95 % quantiles of the rest distance (numpy's linear interpolation)."""
+        low, high = np.quantile(self.rest_m, [0.05, 0.95])
+        return float(low), float(high)
+
+    @property
+    def point(self) -> tuple[float, float, float]:
+        """The median rest point, coordinate by coordinate."""
+        return tuple(float(v) for v in np.median(np.asarray(self.rest_points), axis=0))
+
+
+def rest_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
+                   calibration: Calibration, uncertainty: RestUncertainty = RestUncertainty(),
+                   trial_state: np.ndarray | None = None):
+    """``predict(beta) -> RestPrediction``: the ensemble of ``uncertainty`` around ``sim``, each
+    member corrected by the trial (``calibration``, measured; the members' own trials start
+    from ``trial_state``, by default ``state``) and followed from ``state`` to rest."""
+    members = member_simulations(sim, uncertainty)
+    beta_trial = calibration.beta_trial_rad_s2
+    start = state if trial_state is None else trial_state
+    ratios = []
+    for member in members:
+        try:
+            own = _calibration(run_hop(member, start, pair, sign, beta_trial, settings, "takeoff"))
+            ratios.append(calibration.k_m_s / own.k_m_s)
+        except PlanError:
+            ratios.append(math.nan)     # a member whose trial does not take off is no model of this rover
+
+    def predict(beta: float) -> RestPrediction:
+        touchdown, rest, points, unsettled = [], [], [], 0
+        for member, ratio in zip(members, ratios):
+            result = None if math.isnan(ratio) else run_hop(member, state, pair, sign, beta * ratio, settings,
+                                                            "rest").result
+            if result is None or result.touchdown is None or result.settled is None:
+                unsettled += 1
+                continue
+            touchdown.append(result.touchdown.distance_m)
+            rest.append(result.settled.distance_m)
+            points.append(tuple(float(v) for v in result.settled.position_m))
+        if len(rest) < (len(members) + 1) // 2:
+            raise PlanError(f"only {len(rest)} of {len(members)} predicted hops at beta = {beta:.4g} rad/s^2 "
+                            f"came to rest within hop.max_time_s")
+        return RestPrediction(beta, tuple(touchdown), tuple(rest), tuple(points), unsettled)
+    return predict
+
+
+#: ``plan_rest``: at most this many ensembles, stopping once the median is this close to the target.
+REST_ENSEMBLES = 3
+REST_TOLERANCE = 0.05
+
+
+def plan_rest(target_m: float, calibration: Calibration, predict_touchdown, predict_rest,
+              settings: Settings) -> tuple[Plan, RestPrediction]:
+    """The beta whose ensemble puts the median rest distance nearest ``target_m``, and the
+    ensemble's prediction there. The first touchdown is aimed at the target, then at the
+    target times aim / median rest of the last ensemble (the rest scales with the first
+    touchdown), for at most ``REST_ENSEMBLES`` ensembles or until the median is within
+    ``REST_TOLERANCE`` of the target. ``predict_touchdown``: ``model_predictor``;
+    ``predict_rest``: ``rest_predictor``."""
+    aim = target_m
+    tried: list[tuple[Plan, RestPrediction]] = []
+    for _ in range(REST_ENSEMBLES):
+        plan = plan_model(aim, calibration, predict_touchdown, settings)
+        prediction = predict_rest(plan.beta_rad_s2)
+        tried.append((plan, prediction))
+        if abs(prediction.median_m - target_m) <= REST_TOLERANCE * target_m or prediction.median_m <= 0.0:
+            break
+        aim *= target_m / prediction.median_m
+    return min(tried, key=lambda t: abs(t[1].median_m - target_m))
+
+
+def check_aim(aim: str, method: str) -> str:
+    """The aim of a request (empty: ``"touchdown"``); ``"rest"`` needs the model planner."""
+    aim = aim or "touchdown"
+    if aim not in AIMS:
+        raise PlanError(f"aim = {aim!r}: must be {' or '.join(AIMS)}")
+    if aim == "rest" and method != "model":
+        raise PlanError(f"aim = 'rest' needs method = 'model' (the rest is predicted by the model), not {method!r}")
+    return aim
+
+
 def direction(heading_rad: float, state: np.ndarray) -> tuple[str, float, float]:
     """(wheel pair, sign of omega_f0, planned heading) for ``heading_rad`` from ``state``."""
     return choose_direction(heading_rad, yaw_of(state[6:10]))
 
 
 def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, methods, settings: Settings,
-         flat: Calibration | None = None) -> tuple[Hop | None, list[Outcome]]:
+         flat: Calibration | None = None, uncertainty: RestUncertainty = RestUncertainty()
+         ) -> tuple[Hop | None, list[Outcome]]:
     """Every method of ``methods`` to every target, all from ``state``; returns the trial hop
     (None if no method needs it) and one ``Outcome`` per target and method, in that order.
-    ``flat``: the flat-ground calibration, needed by ``"flat"``. Hops at the same beta are
+    ``flat``: the flat-ground calibration, needed by ``"flat"``; ``uncertainty``: the rest
+    ensemble of ``"model_rest"``. Hops at the same beta are
     simulated once (the flat-ground baseline on flat ground is the paper's hop)."""
     pair, sign, heading = direction(heading_rad, state)
     start_xy = (float(state[0]), float(state[1]))
@@ -205,16 +382,21 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
             try:
                 if used is None:
                     raise PlanError("no flat-ground calibration given")
-                if method == "model":
-                    chosen = plan_model(target, used, model_predictor(sim, state, pair, sign, settings, used, hop_at),
-                                        settings)
+                predicted_rest = None
+                if method in ("model", "model_rest"):
+                    touchdown = model_predictor(sim, state, pair, sign, settings, used, hop_at)
+                    if method == "model":
+                        chosen = plan_model(target, used, touchdown, settings)
+                    else:
+                        rest_of = rest_predictor(sim, state, pair, sign, settings, used, uncertainty)
+                        chosen, predicted_rest = plan_rest(target, used, touchdown, rest_of, settings)
                 else:
                     chosen = plan("shooting" if method == "shooting" else "paper", target, used, sim.gravity,
                                   settings, heading, start_xy)
                 planned = time.perf_counter() - started
                 if method != "repeated":
                     outcomes.append(Outcome(method, target, used, chosen, hop_at(chosen.beta_rad_s2),
-                                            plan_wall_time_s=planned))
+                                            plan_wall_time_s=planned, rest=predicted_rest))
                     continue
                 first = hop_at(chosen.beta_rad_s2)
                 refined = _calibration(first)
