@@ -8,7 +8,9 @@ controller:
     g_m_s2: 1.0e-4               # local gravity for eq. 31 (and the shooting planner's uniform field)
     calibration_radius_m: 1.0    # drop the calibration beyond this distance
     hop_timeout_s: 120.0
-    method: paper                # default planner: paper (eq. 31) or shooting (integrated flight)
+    method: paper                # default planner: paper (eq. 31), shooting (integrated flight) or model
+    hop_to_max_hops: 10          # /hop_to: hop budget (trial hops included) when the goal gives none
+    hop_to_range_m: 50.0         # /hop_to: refuse goals farther than this
     gravity:                     # the field the shooting planner flies in: give it the simulator's
       model: uniform             # uniform (g_m_s2 along -z) or point_mass
       body: none                 # point_mass preset: none, kamooalewa, ryugu, bennu

@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/PlanHop.srv"
   "srv/PlaceRover.srv"
   "action/ExecuteHop.action"
+  "action/HopTo.action"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

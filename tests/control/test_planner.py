@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hop_sim import config, scenario
-from hop_sim.control import strategy
+from hop_sim.control import planner, strategy
 from hop_sim.control.planner import (
     PlanError,
     calibrate,
@@ -19,7 +19,8 @@ from hop_sim.control.planner import (
 )
 from hop_sim.control.settings import CONTROLLER_DEFAULTS, Settings
 from hop_sim.errors import ConfigError
-from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
+from hop_sim.model.attitude import quat_from_rotvec, quat_multiply, rotation_matrix
+from hop_sim.model.flywheel import BrakeCommand
 
 G = 1.0e-4
 OMEGA_F0 = 5000.0 * 2.0 * math.pi / 60.0
@@ -112,7 +113,8 @@ def test_the_strategy_reads_the_yaw_from_the_state_quaternion():
 def test_controller_defaults_are_the_simulators_where_they_are_the_same_quantity():
     assert CONTROLLER_DEFAULTS == {
         "beta_trial_rad_s2": 20.0, "beta_max_rad_s2": 1000.0, "omega_f0_rad_s": 5000.0 * 2.0 * math.pi / 60.0,
-        "t_c_s": 0.05, "g_m_s2": 1.0e-4, "calibration_radius_m": 1.0, "hop_timeout_s": 120.0, "method": "paper"}
+        "t_c_s": 0.05, "g_m_s2": 1.0e-4, "calibration_radius_m": 1.0, "hop_timeout_s": 120.0, "method": "paper",
+        "hop_to_max_hops": 10, "hop_to_range_m": 50.0}
     assert CONTROLLER_DEFAULTS["omega_f0_rad_s"] == config.DEFAULTS["brake.omega_f0_rad_s"]
     assert CONTROLLER_DEFAULTS["t_c_s"] == config.DEFAULTS["brake.t_c_s"]
     assert CONTROLLER_DEFAULTS["g_m_s2"] == config.DEFAULTS["gravity.g_m_s2"]
@@ -127,6 +129,9 @@ def test_controller_defaults_are_the_simulators_where_they_are_the_same_quantity
     ({"hop_timeout_s": math.inf}, "hop_timeout_s = inf: must be a finite number > 0"),
     ({"method": "bogus"}, "method = 'bogus': must be one of paper, shooting, model"),
     ({"follow": "takeoff"}, "follow = 'takeoff': must be touchdown or rest"),
+    ({"hop_to_max_hops": 0}, "hop_to_max_hops = 0: must be an integer >= 1"),
+    ({"hop_to_max_hops": 2.5}, "hop_to_max_hops = 2.5: must be an integer >= 1"),
+    ({"hop_to_range_m": -5.0}, "hop_to_range_m = -5.0: must be a finite number > 0"),
 ])
 def test_settings_out_of_range_are_one_line_naming_the_parameter(override, message):
     with pytest.raises(ConfigError, match=f"^{message}$".replace("(", r"\(").replace(")", r"\)")):
@@ -159,3 +164,26 @@ def test_the_strategys_plan_is_eq_31_or_shooting_from_the_rover_at_the_trials_he
     assert strategy.plan("shooting", 2.0, cal, gravity, settings, 0.3, (0.5, -0.5)) == plan_hop_shooting(
         2.0, cal, gravity, settings.beta_max_rad_s2, settings.omega_f0_rad_s, settings.t_c_s, 0.3,
         position_m=(0.5, -0.5, 0.15))
+
+
+@pytest.mark.parametrize("face_turn, yaw", [((0.0, 0.0, 0.0), 0.0), ((0.5 * math.pi, 0.0, 0.0), 0.0),
+                                            ((-0.5 * math.pi, 0.0, 0.0), 0.0), ((0.0, 0.5 * math.pi, 0.0), 0.0),
+                                            ((0.0, -0.5 * math.pi, 0.0), 0.0), ((math.pi, 0.0, 0.0), 0.3)])
+def test_on_whichever_face_it_rests_the_rover_hops_along_the_planned_heading(face_turn, yaw):
+    # A cube comes to rest on any of its six faces after a hop (measured on flat ground: body
+    # -z, -x and +x up for beta 40, 67 and 80). Turned onto each face (the last also yawed),
+    # the pair and sign chosen for a heading take off along the planned heading, and only the
+    # two level pairs are offered.
+    sc = scenario.build(config.load())
+    state = sc.start_state().copy()
+    turn = quat_multiply(quat_from_rotvec([0.0, 0.0, yaw]), quat_from_rotvec(face_turn))
+    state[6:10] = quat_multiply(turn, state[6:10])
+    assert len(planner.hop_directions(state[6:10])) == 4
+    for heading_deg in (0.0, 100.0):
+        pair, sign, planned = planner.choose_direction_for(math.radians(heading_deg), state[6:10])
+        assert abs(wrap_angle(planned - math.radians(heading_deg))) <= math.radians(45.0) + 1e-9
+        brake = BrakeCommand(pair=pair, omega_f0_rad_s=sign * OMEGA_F0, beta_rad_s2=104.72, t_c_s=0.05)
+        takeoff = sc.simulation.run(state, brake, follow="takeoff").takeoff
+        vx, vy, _ = takeoff.velocity_m_s
+        assert abs(math.degrees(wrap_angle(math.atan2(vy, vx) - planned))) < 0.01, (pair, sign)
+

@@ -10,7 +10,7 @@ the ``method`` parameter): ``"paper"``, eq. 31 with the trial's theta_h and ``g_
 beta = v_h / k; or ``"shooting"``, the beta whose ballistic flight, integrated in the gravity
 field and frame the ``gravity.*`` parameters describe, lands at the target; it flies from where
 the rover rests, at the trial's take-off height, along the planned heading
-(``planner.choose_direction`` with ``planner.yaw_of`` of the rover's attitude); or ``"model"``,
+(``planner.choose_direction_for`` the rover's attitude, on whichever face it rests); or ``"model"``,
 the beta whose hop, simulated whole from the rover's state (``GetEntityState``) with the model
 that ``model_config`` names (a parameter file of the simulator's keys; empty: the defaults, the
 simulator's own), first touches down at the target, corrected by the trial
@@ -43,11 +43,11 @@ import sys
 import threading
 import time
 
-from hop_msgs.action import ExecuteHop
+from hop_msgs.action import ExecuteHop, HopTo
 from hop_msgs.msg import BrakeCommand
 from hop_msgs.srv import PlanHop
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.action import ActionClient
+from rclpy.action import ActionClient, ActionServer, CancelResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from simulation_interfaces.msg import Result
@@ -56,10 +56,10 @@ from simulation_interfaces.srv import GetEntityState
 from hop_sim import config, scenario
 from hop_sim.errors import ConfigError
 from hop_sim.control import strategy
-from hop_sim.control.planner import Calibration, PlanError, calibrate, choose_direction, yaw_of
+from hop_sim.control.planner import Calibration, PlanError, calibrate, choose_direction_for
 from hop_sim.control.settings import CONTROLLER_DEFAULTS, Settings
 from hop_sim.ros import standard
-from hop_sim.ros.names import EXECUTE_HOP, GET_ENTITY_STATE, PLAN_HOP
+from hop_sim.ros.names import EXECUTE_HOP, GET_ENTITY_STATE, HOP_TO, PLAN_HOP
 from hop_sim.ros.node import reject_unknown_parameters, run_node
 
 GRAVITY_KEYS = ("gravity.model", "gravity.body", "gravity.gm_m3_s2", "gravity.radius_m",
@@ -95,7 +95,9 @@ class ControllerNode(Node):
         self.entity_client = self.create_client(GetEntityState, GET_ENTITY_STATE, callback_group=group)
         self.hop_client = ActionClient(self, ExecuteHop, EXECUTE_HOP, callback_group=group)
         self.create_service(PlanHop, PLAN_HOP, self._plan, callback_group=group)
-        self.get_logger().info(f"controller ready: serving {PLAN_HOP}")
+        self._hop_to_server = ActionServer(self, HopTo, HOP_TO, self._hop_to, callback_group=group,
+                                           cancel_callback=lambda _goal: CancelResponse.ACCEPT)
+        self.get_logger().info(f"controller ready: serving {PLAN_HOP} and {HOP_TO}")
 
     def _pose(self) -> tuple[float, float, tuple[float, float, float, float]]:
         """The rover's (x, y) and attitude quaternion (x, y, z, w), from the simulator."""
@@ -181,7 +183,7 @@ class ControllerNode(Node):
             strategy.check_request(method, request.target_distance)
             aim = strategy.check_aim(request.aim, method)
             x, y, quaternion = self._pose()
-            pair, sign, heading = choose_direction(request.heading, yaw_of(quaternion))
+            pair, sign, heading = choose_direction_for(request.heading, quaternion)
             if strategy.needs_trial(self.calibration, x, y, self.settings):
                 if method == "model":
                     self._trial_state = self._state()
@@ -190,9 +192,10 @@ class ControllerNode(Node):
                 self.calibration = calibrate(t.v_h, self.settings.beta_trial_rad_s2, t.theta_h,
                                              t.position.x, t.position.y, t.position.z)
                 response.trial_hop_performed = True
-                if trial.success:
-                    # The rover now rests where the trial hop settled: the real hop starts there.
-                    x, y = trial.settled.position.x, trial.settled.position.y
+                # The real hop starts where the trial came to rest, on whichever face it rests:
+                # the pair that hops along the heading is chosen again there.
+                x, y, quaternion = self._pose()
+                pair, sign, heading = choose_direction_for(request.heading, quaternion)
             if method == "model":
                 state = self._state()
                 predict = strategy.model_predictor(self.model.simulation, state, pair, sign, self.settings,
@@ -224,6 +227,68 @@ class ControllerNode(Node):
         finally:
             self._serve_lock.release()
         return response
+
+    def _landed(self, pair: str, sign: float, beta: float) -> strategy.Landed:
+        """A hop commanded through the simulator, as ``strategy.traverse`` takes it."""
+        try:
+            result = self._hop(pair, sign, beta)
+        except PlanError as exc:
+            if self.stopping.is_set():
+                raise
+            return strategy.Landed(0.0, 0.0, (0.0, 0.0, 0.0), None, str(exc))
+        t = result.takeoff
+        rest = self._state() if result.success else None
+        return strategy.Landed(t.v_h, t.theta_h, (t.position.x, t.position.y, t.position.z), rest,
+                               result.message or ("" if result.success else "it did not come to rest"))
+
+    def _hop_to(self, goal_handle) -> HopTo.Result:
+        """/hop_to: ``strategy.traverse`` with the hops commanded through the simulator; feedback
+        after each hop; cancel ends it after the hop in flight."""
+        goal = goal_handle.request
+        result = HopTo.Result(final_distance=math.nan)
+        result.final_position.x = result.final_position.y = result.final_position.z = math.nan
+        if not self._serve_lock.acquire(blocking=False):
+            result.reason = f"busy with another {PLAN_HOP} or {HOP_TO} request"
+            goal_handle.abort()
+            return result
+        try:
+            method = goal.method or self.settings.method
+            aim = goal.aim or ("rest" if method == "model" else "touchdown")
+            budget = int(goal.max_hops) or self.settings.hop_to_max_hops
+            self.get_logger().info(f"{HOP_TO}: ({goal.x!r}, {goal.y!r}) m within {goal.tolerance!r} m by {method}, "
+                                   f"aim {aim}, at most {budget} hops")
+            state = self._state()
+
+            def on_leg(leg: strategy.Leg) -> None:
+                feedback = HopTo.Feedback(hop=len(legs) + 1, trial=leg.trial, beta=leg.beta_rad_s2,
+                                          aimed_distance=leg.aimed_m, distance_to_goal=leg.distance_to_goal_m)
+                feedback.position.x, feedback.position.y = leg.rest_xy
+                legs.append(leg)
+                goal_handle.publish_feedback(feedback)
+
+            legs: list[strategy.Leg] = []
+            ended = strategy.traverse(
+                self.model.simulation, self.gravity, state, lambda _state, pair, sign, beta: self._landed(pair, sign, beta),
+                (goal.x, goal.y), goal.tolerance, budget, method, aim, self.settings, on_leg=on_leg,
+                stopping=lambda: self.stopping.is_set() or goal_handle.is_cancel_requested,
+                calibration=self.calibration, calibrated_from=self._trial_state)
+            self.calibration, self._trial_state = ended.calibration, ended.calibrated_from
+            rest = self._entity().pose.position
+            result.success, result.reason = ended.success, ended.reason
+            result.hops, result.trial_hops = len(ended.legs), ended.trial_hops
+            result.final_distance = math.hypot(goal.x - rest.x, goal.y - rest.y)
+            result.final_position.x, result.final_position.y, result.final_position.z = rest.x, rest.y, rest.z
+        except PlanError as exc:
+            result.success, result.reason = False, str(exc)
+        finally:
+            self._serve_lock.release()
+        if goal_handle.is_cancel_requested and not result.success:
+            goal_handle.canceled()
+        elif result.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return result
 
 
 def main(args: list[str] | None = None) -> int:

@@ -20,8 +20,10 @@ caller's: ``strategy.model_predictor``), first touches down at the target.
 
 Which way the rover hops follows from the wheel pair and the sign of its spin (see
 `hop_sim.model.flywheel`): braking a pair spinning along +axis turns the shell about +axis, so the
-y pair at +omega hops along body +x and the x pair at +omega along body -y. A heading is
-served by the body direction nearest to it.
+y pair at +omega hops along body +x and the x pair at +omega along body -y: in general along
+sign x (the pair's axis) x up. A heading is served by the hop nearest to it that the rover can
+make on the face it rests on (``choose_direction_for``): after a hop a cube may rest on any of
+its six faces, and the pairs that can tip it are the two whose axes lie level.
 """
 
 from __future__ import annotations
@@ -34,15 +36,12 @@ from scipy.optimize import brentq
 
 from hop_sim.config import DEFAULTS
 from hop_sim.errors import HopError
+from hop_sim.model.attitude import rotation_matrix
 from hop_sim.model.gravity import GravityModel
 from hop_sim.sim.ballistic import effective_acceleration, fly
 from hop_sim.sim.hop import up_direction
 
 METHODS = ("paper", "shooting", "model")
-
-# (body direction of the hop [rad], wheel pair, sign of omega_f0)
-BODY_DIRECTIONS = ((0.0, "y", 1.0), (0.5 * math.pi, "x", -1.0),
-                   (math.pi, "y", -1.0), (-0.5 * math.pi, "x", 1.0))
 
 
 class PlanError(HopError, ValueError):
@@ -286,11 +285,36 @@ def yaw_of(quaternion_xyzw) -> float:
     return math.atan2(2.0 * (x * y + z * w), 1.0 - 2.0 * (y * y + z * z))
 
 
-def choose_direction(heading_rad: float, yaw_rad: float) -> tuple[str, float, float]:
-    """(wheel pair, sign of omega_f0, planned heading) for the body direction nearest the
-    requested heading, given the rover's yaw (``yaw_of``)."""
+def hop_directions(quaternion_xyzw, up=(0.0, 0.0, 1.0)) -> list[tuple[float, str, float]]:
+    """(heading, wheel pair, sign of omega_f0) of every hop the rover can make in its attitude
+    (unit quaternion, scalar last): braking a pair turns the shell about the pair's positive
+    axis ``a`` times the sign, so the rover tips and hops along ``sign a x up`` (the y pair at
+    +omega on an upright rover: body +x). A pair whose axis is within 60 deg of ``up`` cannot
+    tip the rover over an edge and is left out; for a cube resting on a face, four remain, and
+    at least four in any attitude."""
+    axes = rotation_matrix(np.asarray(quaternion_xyzw, dtype=float))
+    vertical = np.asarray(up, dtype=float) / np.linalg.norm(up)
+    options = []
+    for column, pair in enumerate("xyz"):
+        along = np.cross(axes[:, column], vertical)
+        along -= vertical * float(along @ vertical)
+        if np.linalg.norm(along) < 0.5:          # sin 30 deg: the axis is near the vertical
+            continue
+        for sign in (1.0, -1.0):
+            options.append((math.atan2(sign * along[1], sign * along[0]), pair, sign))
+    return options
+
+
+def choose_direction_for(heading_rad: float, quaternion_xyzw) -> tuple[str, float, float]:
+    """(wheel pair, sign of omega_f0, planned heading) of the hop nearest the requested heading
+    that the rover can make in its attitude (``hop_directions``), on whichever face it rests."""
     if not math.isfinite(heading_rad):
         raise PlanError(f"heading = {heading_rad!r}: must be a finite number")
-    body = wrap_angle(heading_rad - yaw_rad)
-    angle, pair, sign = min(BODY_DIRECTIONS, key=lambda d: abs(wrap_angle(body - d[0])))
-    return pair, sign, wrap_angle(yaw_rad + angle)
+    # Of three orthogonal axes at most one lies within 60 deg of the vertical: never empty.
+    heading, pair, sign = min(hop_directions(quaternion_xyzw), key=lambda o: abs(wrap_angle(heading_rad - o[0])))
+    return pair, sign, wrap_angle(heading)
+
+
+def choose_direction(heading_rad: float, yaw_rad: float) -> tuple[str, float, float]:
+    """``choose_direction_for`` an upright rover turned by ``yaw_rad`` about +z."""
+    return choose_direction_for(heading_rad, (0.0, 0.0, math.sin(0.5 * yaw_rad), math.cos(0.5 * yaw_rad)))

@@ -25,9 +25,12 @@ CONTROLLER_DEFAULTS: dict[str, float | str] = {
     "calibration_radius_m": 1.0,                            # a calibration holds this far from its trial
     "hop_timeout_s": 120.0,                                 # wall time allowed per commanded hop
     "method": "paper",                                      # of planner.METHODS
+    "hop_to_max_hops": 10,                                  # /hop_to's hop budget when a goal gives none
+    "hop_to_range_m": 50.0,                                 # /hop_to refuses goals farther than this
 }
 # Checked in this order, so the first bad one is the one named.
-_POSITIVE = ("beta_trial_rad_s2", "beta_max_rad_s2", "t_c_s", "g_m_s2", "calibration_radius_m", "hop_timeout_s")
+_POSITIVE = ("beta_trial_rad_s2", "beta_max_rad_s2", "t_c_s", "g_m_s2", "calibration_radius_m", "hop_timeout_s",
+             "hop_to_range_m")
 FOLLOWS = ("touchdown", "rest")
 
 
@@ -47,6 +50,8 @@ class Settings:
     calibration_radius_m: float = CONTROLLER_DEFAULTS["calibration_radius_m"]
     hop_timeout_s: float = CONTROLLER_DEFAULTS["hop_timeout_s"]
     method: str = CONTROLLER_DEFAULTS["method"]
+    hop_to_max_hops: int = CONTROLLER_DEFAULTS["hop_to_max_hops"]
+    hop_to_range_m: float = CONTROLLER_DEFAULTS["hop_to_range_m"]
     follow: str = "touchdown"
 
     def __post_init__(self) -> None:
@@ -54,6 +59,8 @@ class Settings:
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0):
                 raise ConfigError(key, value, "must be a finite number > 0")
+        if not (isinstance(self.hop_to_max_hops, int) and self.hop_to_max_hops >= 1):
+            raise ConfigError("hop_to_max_hops", self.hop_to_max_hops, "must be an integer >= 1")
         if self.method not in METHODS:
             raise ConfigError("method", self.method, f"must be one of {', '.join(METHODS)}")
         if self.follow not in FOLLOWS:

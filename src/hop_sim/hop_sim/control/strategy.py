@@ -78,7 +78,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hop_sim.control import planner
-from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction, yaw_of
+from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction_for
 from hop_sim.control.settings import Settings
 from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import GravityModel
@@ -137,11 +137,16 @@ def trial(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, setting
     return _calibration(hop), hop
 
 
+def check_method(method: str) -> None:
+    """``method`` is one of ``planner.METHODS``; raises PlanError naming them."""
+    if method not in planner.METHODS:
+        raise PlanError(f"method = {method!r}: available methods are {', '.join(planner.METHODS)}")
+
+
 def check_request(method: str, target_m: float) -> None:
     """A request the planner can take: ``method`` of ``planner.METHODS`` and a finite target
     distance > 0; raises PlanError with the reason, before any trial hop is spent on it."""
-    if method not in planner.METHODS:
-        raise PlanError(f"method = {method!r}: available methods are {', '.join(planner.METHODS)}")
+    check_method(method)
     if not (math.isfinite(target_m) and target_m > 0):
         raise PlanError(f"target_distance = {target_m!r} m: must be a finite number > 0")
 
@@ -343,7 +348,7 @@ def check_aim(aim: str, method: str) -> str:
 
 def direction(heading_rad: float, state: np.ndarray) -> tuple[str, float, float]:
     """(wheel pair, sign of omega_f0, planned heading) for ``heading_rad`` from ``state``."""
-    return choose_direction(heading_rad, yaw_of(state[6:10]))
+    return choose_direction_for(heading_rad, state[6:10])
 
 
 def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, methods, settings: Settings,
@@ -407,3 +412,153 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
             except PlanError as exc:
                 outcomes.append(Outcome(method, target, used, error=str(exc)))
     return trial_hop, outcomes
+
+
+# --- traverse to a goal (/hop_to; the study's analysis: traverse) ------------------------------
+
+@dataclass(frozen=True)
+class Landed:
+    """What a commanded hop tells a traverse: its take-off (v_h, theta_h, the centre of mass's
+    position) and the state the rover rests in after it (``None``: it did not come to rest;
+    ``reason`` says why)."""
+
+    v_h_m_s: float
+    theta_h_rad: float
+    takeoff_m: tuple[float, float, float]
+    rest_state: np.ndarray | None
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One hop of a traverse: a trial (at ``beta_trial``, ``aimed_m`` NaN) or a planned hop,
+    and where the rover rests after it."""
+
+    trial: bool
+    beta_rad_s2: float
+    aimed_m: float
+    rest_xy: tuple[float, float]
+    distance_to_goal_m: float
+
+
+@dataclass(frozen=True)
+class Traverse:
+    """How a traverse ended: at the goal (``success``) or why not, its hops, where the rover
+    rests, and the calibration it ended with (``calibrated_from``: the state its hop started
+    from), for the next traverse to start with."""
+
+    success: bool
+    reason: str
+    legs: tuple[Leg, ...]
+    final_xy: tuple[float, float]
+    final_distance_m: float
+    calibration: Calibration | None = None
+    calibrated_from: np.ndarray | None = None
+
+    @property
+    def trial_hops(self) -> int:
+        return sum(leg.trial for leg in self.legs)
+
+
+def check_goal(x_m: float, y_m: float, tolerance_m: float, max_hops: int, from_xy, settings: Settings) -> None:
+    """A goal a traverse can take: a finite point within ``hop_to_range_m`` of ``from_xy``, a
+    finite tolerance > 0 and a budget of at least one hop; raises PlanError with the reason."""
+    if not (math.isfinite(x_m) and math.isfinite(y_m)):
+        raise PlanError(f"goal ({x_m!r}, {y_m!r}) m: must be finite numbers")
+    if not (math.isfinite(tolerance_m) and tolerance_m > 0.0):
+        raise PlanError(f"tolerance = {tolerance_m!r} m: must be a finite number > 0")
+    if not (isinstance(max_hops, int) and max_hops >= 1):
+        raise PlanError(f"max_hops = {max_hops!r}: must be an integer >= 1")
+    far = math.hypot(x_m - from_xy[0], y_m - from_xy[1])
+    if far > settings.hop_to_range_m:
+        raise PlanError(f"goal {far:.4g} m away is beyond range (hop_to_range_m = {settings.hop_to_range_m:g} m)")
+
+
+def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop, goal_xy, tolerance_m: float,
+             max_hops: int, method: str, aim: str, settings: Settings,
+             uncertainty: RestUncertainty = RestUncertainty(), on_leg=None, stopping=None,
+             calibration: Calibration | None = None, calibrated_from: np.ndarray | None = None) -> Traverse:
+    """Hop from ``state`` (the rover at rest) towards ``goal_xy`` until it rests within
+    ``tolerance_m`` of it or ``max_hops`` hops (trials included) are spent.
+
+    Each leg aims at the goal's distance along its direction (the body direction nearest it,
+    ``direction``). Without a calibration valid where the rover rests (``needs_trial``) the leg
+    is a trial hop at ``beta_trial``; otherwise beta comes from ``method`` and ``aim``
+    (``plan``, ``plan_model`` or ``plan_rest``, the ``/plan_hop`` code). Every hop re-calibrates:
+    k = v_h / beta and theta_h from its own take-off (eq. 30 at its beta), valid around where
+    it took off, and the model planners correct their model by that hop, made from where it
+    started. ``hop(state, pair, sign, beta) -> Landed`` commands a hop from the rover's
+    ``state`` (``simulated_hop`` in a study; the simulator's action in the node, where the
+    simulator holds the state); ``model`` and ``gravity`` are the planners'.
+    ``on_leg(leg)``: called after each hop; ``stopping()``: true ends the traverse unfinished.
+    A refused plan ends it with that reason. ``calibration`` (made by a hop from
+    ``calibrated_from``): one to start with, used where it is valid."""
+    check_method(method)
+    aim = check_aim(aim, method)
+    goal = (float(goal_xy[0]), float(goal_xy[1]))
+    check_goal(goal[0], goal[1], tolerance_m, max_hops, state[0:2], settings)
+    legs: list[Leg] = []
+
+    def ended(success: bool, reason: str) -> Traverse:
+        x, y = float(state[0]), float(state[1])
+        return Traverse(success, reason, tuple(legs), (x, y), math.hypot(goal[0] - x, goal[1] - y),
+                        calibration, calibrated_from)
+
+    while True:
+        x, y = float(state[0]), float(state[1])
+        distance = math.hypot(goal[0] - x, goal[1] - y)
+        if distance <= tolerance_m:
+            return ended(True, "")
+        if len(legs) >= max_hops:
+            return ended(False, f"the budget of {max_hops} hops is spent {distance:.3g} m from the goal")
+        if stopping is not None and stopping():
+            return ended(False, "stopped")
+        pair, sign, heading = direction(math.atan2(goal[1] - y, goal[0] - x), state)
+        trial = needs_trial(calibration, x, y, settings)
+        try:
+            if trial:
+                beta, aimed = settings.beta_trial_rad_s2, math.nan
+            elif method == "model":
+                touchdown = model_predictor(model, state, pair, sign, settings, calibration, trial_state=calibrated_from)
+                if aim == "rest":
+                    rest_of = rest_predictor(model, state, pair, sign, settings, calibration, uncertainty,
+                                             trial_state=calibrated_from)
+                    beta, aimed = plan_rest(distance, calibration, touchdown, rest_of, settings)[0].beta_rad_s2, distance
+                else:
+                    beta, aimed = plan_model(distance, calibration, touchdown, settings).beta_rad_s2, distance
+            else:
+                beta = plan(method, distance, calibration, gravity, settings, heading, (x, y)).beta_rad_s2
+                aimed = distance
+        except PlanError as exc:
+            return ended(False, f"hop {len(legs) + 1}: {exc}")
+        if stopping is not None and stopping():
+            return ended(False, "stopped")
+        landed = hop(state, pair, sign, beta)
+        start = state
+        if landed.rest_state is None:
+            return ended(False, f"hop {len(legs) + 1} failed: {landed.reason or 'it did not come to rest'}")
+        state = np.asarray(landed.rest_state, dtype=float)
+        try:
+            calibration = calibrate(landed.v_h_m_s, beta, landed.theta_h_rad, *landed.takeoff_m)
+            calibrated_from = start
+        except PlanError as exc:
+            legs.append(Leg(trial, beta, aimed, (float(state[0]), float(state[1])), math.nan))
+            return ended(False, f"hop {len(legs)}: {exc}")
+        rest_xy = (float(state[0]), float(state[1]))
+        legs.append(Leg(trial, beta, aimed, rest_xy, math.hypot(goal[0] - rest_xy[0], goal[1] - rest_xy[1])))
+        if on_leg is not None:
+            on_leg(legs[-1])
+
+
+def simulated_hop(sim: HopSimulation, settings: Settings):
+    """``hop`` for ``traverse`` on a simulation: the hop from ``state``, followed to rest."""
+    def hop(state: np.ndarray, pair: str, sign: float, beta: float) -> Landed:
+        result = run_hop(sim, state, pair, sign, beta, settings, "rest").result
+        if result.takeoff is None:
+            return Landed(0.0, 0.0, (0.0, 0.0, 0.0), None, f"no take-off ({result.error or 'the rover stayed'})")
+        t = result.takeoff
+        if result.settled is None:
+            return Landed(t.v_h_m_s, t.theta_h_rad, tuple(t.position_m), None,
+                          result.error or "not at rest within hop.max_time_s")
+        return Landed(t.v_h_m_s, t.theta_h_rad, tuple(t.position_m), result.final_state)
+    return hop

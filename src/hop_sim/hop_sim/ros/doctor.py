@@ -51,7 +51,7 @@ def _interfaces() -> str:
         "hop_msgs.msg": ["RoverState", "ContactElement", "ContactArray", "BrakeCommand",
                          "TakeoffEvent", "TouchdownEvent"],
         "hop_msgs.srv": ["PlanHop", "PlaceRover"],
-        "hop_msgs.action": ["ExecuteHop"],
+        "hop_msgs.action": ["ExecuteHop", "HopTo"],
         # The standard interfaces the simulator serves and publishes (installed, or built by setup).
         "simulation_interfaces.srv": ["ResetSimulation", "GetSimulationState", "SetSimulationState",
                                       "StepSimulation", "GetEntities", "GetEntityState", "SetEntityState",

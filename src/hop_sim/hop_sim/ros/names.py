@@ -38,6 +38,7 @@ GET_ENTITY_STATE = f"{SIMULATOR}/get_entity_state"
 SET_ENTITY_STATE = f"{SIMULATOR}/set_entity_state"
 GET_SIMULATOR_FEATURES = f"{SIMULATOR}/get_simulator_features"
 PLAN_HOP = "/plan_hop"
+HOP_TO = "/hop_to"
 
 # What `hop record` records by default: every topic the simulator publishes.
 PROJECT_TOPICS = (CLOCK, ROVER_STATE, ROVER_ODOM, ROVER_CONTACTS, HOP_TAKEOFF, HOP_TOUCHDOWN,

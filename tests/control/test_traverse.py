@@ -1,0 +1,98 @@
+"""The traverse to a goal (strategy.traverse, behind /hop_to and the traverse study): its legs,
+its budget and its refusals, on a rover whose hops follow eqs. 30-31 exactly, and once on the
+simulation."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hop_sim import config, scenario
+from hop_sim.control import planner, strategy
+from hop_sim.control.planner import PlanError
+from hop_sim.control.settings import Settings
+from hop_sim.model.gravity import UniformGravity
+
+G = 1e-4
+THETA = 0.9
+K = math.sqrt(0.3 * G / math.sin(2 * THETA)) / 20.0   # the trial at beta 20 flies 0.3 m
+
+
+def _upright() -> np.ndarray:
+    state = np.zeros(13)
+    state[2], state[9] = 0.1, 1.0
+    return state
+
+
+def _ideal_hop(calls: list):
+    """A rover whose hop at beta flies eq. 31's distance for v_h = K beta along the direction
+    its pair and sign give (planner.hop_directions) and rests where it lands."""
+    def hop(state, pair, sign, beta):
+        calls.append(beta)
+        heading = next(h for h, p, s in planner.hop_directions(state[6:10]) if (p, s) == (pair, sign))
+        d = (K * beta) ** 2 * math.sin(2 * THETA) / G
+        rest = state.copy()
+        rest[0] += d * math.cos(heading)
+        rest[1] += d * math.sin(heading)
+        return strategy.Landed(K * beta, THETA, (float(state[0]), float(state[1]), 0.1), rest)
+    return hop
+
+
+def _traverse(goal, tolerance=0.01, max_hops=10, method="paper", hop=None, calls=None):
+    settings = Settings(g_m_s2=G)
+    return strategy.traverse(None, UniformGravity(G), _upright(), hop or _ideal_hop(calls if calls is not None else []),
+                             goal, tolerance, max_hops, method, "", settings)
+
+
+def test_a_trial_then_one_planned_hop_reach_the_goal_of_an_ideal_rover():
+    calls = []
+    done = _traverse((3.0, 0.0), calls=calls)
+    assert done.success and done.reason == "" and done.final_distance_m < 1e-9
+    assert [leg.trial for leg in done.legs] == [True, False] and done.trial_hops == 1
+    assert calls[0] == 20.0
+    assert done.legs[0].rest_xy == pytest.approx((0.3, 0.0)) and done.legs[1].aimed_m == pytest.approx(2.7)
+    # Re-calibrated by its own hop, at the beta it flew.
+    assert done.calibration.beta_trial_rad_s2 == calls[1] and done.calibration.k_m_s == pytest.approx(K)
+
+
+def test_a_goal_behind_and_aside_is_reached_along_the_nearest_hop_directions():
+    done = _traverse((-2.0, 1.5), tolerance=0.05)
+    assert done.success, done.reason
+    assert done.final_distance_m <= 0.05
+
+
+def test_the_budget_ends_it_saying_where_the_rover_is():
+    done = _traverse((3.0, 0.0), max_hops=1)
+    assert not done.success and done.reason == "the budget of 1 hops is spent 2.7 m from the goal"
+    assert len(done.legs) == 1 and done.final_xy == pytest.approx((0.3, 0.0))
+
+
+def test_a_hop_that_does_not_rest_ends_it_with_the_reason():
+    def falls_over(state, pair, sign, beta):
+        return strategy.Landed(K * beta, THETA, (0.0, 0.0, 0.1), None, "not at rest within hop.max_time_s")
+    done = _traverse((3.0, 0.0), hop=falls_over)
+    assert not done.success and done.reason == "hop 1 failed: not at rest within hop.max_time_s"
+    assert done.legs == ()
+
+
+@pytest.mark.parametrize("goal, tolerance, max_hops, method, words", [
+    ((math.nan, 0.0), 0.5, 10, "paper", "goal (nan, 0.0) m: must be finite numbers"),
+    ((60.0, 0.0), 0.5, 10, "paper", "goal 60 m away is beyond range (hop_to_range_m = 50 m)"),
+    ((1.0, 0.0), 0.0, 10, "paper", "tolerance = 0.0 m: must be a finite number > 0"),
+    ((1.0, 0.0), 0.5, 0, "paper", "max_hops = 0: must be an integer >= 1"),
+    ((1.0, 0.0), 0.5, 10, "flat", "method = 'flat': available methods are paper, shooting, model")])
+def test_a_bad_goal_is_refused_before_any_hop(goal, tolerance, max_hops, method, words):
+    calls = []
+    with pytest.raises(PlanError, match=f"^{words}".replace("(", r"\(").replace(")", r"\)")):
+        _traverse(goal, tolerance, max_hops, method, calls=calls)
+    assert calls == []
+
+
+def test_on_the_simulation_the_model_planner_reaches_a_goal_on_flat_ground():
+    sc = scenario.build(config.load())
+    settings = Settings(follow="rest")
+    sim = sc.simulation
+    done = strategy.traverse(sim, sim.gravity, sc.start_state(), strategy.simulated_hop(sim, settings), (3.0, 0.0), 0.5,
+                             10, "model", "touchdown", settings)
+    assert done.success, done.reason
+    assert done.final_distance_m <= 0.5 and done.legs[0].trial
