@@ -36,13 +36,23 @@ take-off per run; it needs a ``control`` block (``CONTROL_KEYS``; only ``targets
       beta_trial_rad_s2: 20.0            # the controller's defaults
       beta_max_rad_s2: 1000.0
       g_m_s2: 0.0                        # eq. 31's g; 0: |gravity| at the start
+      traverse: {tolerance_m: 0.5, max_hops: 8}   # optional: traverses to goals instead (below)
 
 Each of its runs is one (start, grid point, heading, target, method) and one row of the
 ``control_runs`` table (``store``); the runs of one start, grid point and heading are one
 task, played by ``hop_sim.control.strategy.play`` from the same settled start state (the trial hop,
 each method's real hop, the repeated calibration's second hop). The flat-ground calibration of
 ``flat`` is a trial hop on flat ground at the origin with the part's configuration, made once
-per worker and wheel direction.
+per worker and wheel direction. Method ``model_rest`` (the model planner aimed at the rest point)
+needs ``follow: rest``.
+
+With a ``traverse`` block each run is a traverse instead (``strategy.traverse``, the code behind
+the controller's ``/hop_to``): from the start, to the goal ``target_m`` away along the run's
+heading, hopping and re-planning until the rover rests within ``tolerance_m`` of it or
+``max_hops`` hops (trial hops included) are spent; every hop is followed to rest. Its methods:
+``paper`` (eqs. 30-31, re-calibrated on every hop: the paper's strategy repeated), ``shooting``,
+``model`` (each hop's first touchdown aimed at the goal) and ``model_rest`` (each hop's
+predicted rest). Each traverse is its own task.
 
 ``positions`` omitted: the configured start (``start.x_m``, ``start.y_m``, ``start.yaw_rad``;
 by default the terrain origin, as in the paper). ``random``: ``N`` positions uniform on the
@@ -108,7 +118,9 @@ from hop_sim.report.analyze import ANALYSES
 
 CONTROL_METHODS = strategy.METHODS
 CONTROL_KEYS = {"targets_m", "methods", "headings_rad", "heading_seed", "follow", "beta_trial_rad_s2",
-                "beta_max_rad_s2", "g_m_s2"}
+                "beta_max_rad_s2", "g_m_s2", "traverse"}
+TRAVERSE_KEYS = {"tolerance_m", "max_hops"}
+TRAVERSE_METHODS = ("paper", "shooting", "model", "model_rest")
 FITS = ("none", "proportional")
 DEFAULT_MARGIN_M = 0.25
 #: The most runs a study may hold (all parts together), checked before they are expanded.
@@ -165,6 +177,8 @@ class Control:
     beta_trial_rad_s2: float = CONTROLLER_DEFAULTS["beta_trial_rad_s2"]
     beta_max_rad_s2: float = CONTROLLER_DEFAULTS["beta_max_rad_s2"]
     g_m_s2: float = 0.0
+    #: traverses: (tolerance_m, max_hops); None: single hops
+    traverse: tuple[float, int] | None = None
 
     def headings(self, terrain_seed: int, preset: str, position: int) -> tuple[float, ...]:
         if self.headings_rad is not None:
@@ -207,8 +221,8 @@ class Run:
     @property
     def task(self) -> str:
         """Runs with the same task are played together: a control part's runs from one start,
-        grid point and heading; any other run alone."""
-        if self.control is None:
+        grid point and heading; any other run (a traverse too) alone."""
+        if self.control is None or "tolerance_m" in self.control:
             return self.id
         shared = {k: v for k, v in self.control.items() if k not in ("target_m", "method")}
         return run_id(self.part, self.config, shared)
@@ -422,10 +436,31 @@ def _control(where: str, raw: Any) -> Control:
     for key, value in (("beta_trial_rad_s2", beta_trial), ("beta_max_rad_s2", beta_max)):
         if value <= 0:
             raise StudyError(f"{where}.{key} = {value!r}: must be > 0")
+    traverse = _traverse(f"{where}.traverse", raw["traverse"], methods) if "traverse" in raw else None
+    if traverse is None and "model_rest" in methods and follow != "rest":
+        raise StudyError(f"{where}.methods: model_rest aims at the rest point, so it needs follow: rest")
     return Control(targets_m=tuple(targets), methods=tuple(methods), headings_rad=headings,
                    heading_seed=_seed(f"{where}.heading_seed", raw.get("heading_seed", 0)),
-                   follow=follow, beta_trial_rad_s2=beta_trial, beta_max_rad_s2=beta_max,
-                   g_m_s2=_number(f"{where}.g_m_s2", raw.get("g_m_s2", 0.0), minimum=0))
+                   follow="rest" if traverse is not None else follow, beta_trial_rad_s2=beta_trial,
+                   beta_max_rad_s2=beta_max, g_m_s2=_number(f"{where}.g_m_s2", raw.get("g_m_s2", 0.0), minimum=0),
+                   traverse=traverse)
+
+
+def _traverse(where: str, raw: Any, methods) -> tuple[float, int]:
+    if not isinstance(raw, Mapping):
+        raise StudyError(f"{where}: must be a mapping with tolerance_m and max_hops")
+    _unknown(where, raw, TRAVERSE_KEYS)
+    tolerance = _number(f"{where}.tolerance_m", raw.get("tolerance_m", 0.5))
+    if not tolerance > 0:
+        raise StudyError(f"{where}.tolerance_m = {tolerance!r}: must be > 0")
+    hops = raw.get("max_hops", 8)
+    if isinstance(hops, bool) or not isinstance(hops, int) or hops < 1:
+        raise _bad(f"{where}.max_hops", hops, "must be an integer >= 1")
+    for method in methods:
+        if method not in TRAVERSE_METHODS:
+            raise StudyError(f"{where}: method {method!r} does not traverse (traverse methods: "
+                             f"{', '.join(TRAVERSE_METHODS)})")
+    return float(tolerance), hops
 
 
 def run_id(part: str, cfg: Mapping[str, Any], control: Mapping[str, Any] | None = None) -> str:
@@ -554,6 +589,8 @@ def _control_points(control: Control | None, terrain_seed: int, preset: str, pos
         return
     settings = {"follow": control.follow, "beta_trial_rad_s2": control.beta_trial_rad_s2,
                 "beta_max_rad_s2": control.beta_max_rad_s2, "g_m_s2": control.g_m_s2}
+    if control.traverse is not None:
+        settings["tolerance_m"], settings["max_hops"] = control.traverse
     for heading in control.headings(terrain_seed, preset, position):
         for target in control.targets_m:
             for method in control.methods:

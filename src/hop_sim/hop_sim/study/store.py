@@ -30,7 +30,12 @@ and a killed writer leaves every committed row intact):
   ``rhs_evaluations``; wall times: ``trial_wall_time_s``, ``plan_wall_time_s``,
   ``hop_wall_time_s`` (this row's real hop), ``wall_time_s`` (what the method costs: its
   trial, hops and planning), ``settle_wall_time_s``, ``task_wall_time_s`` (the whole task);
-  ``worker``, ``finished_utc``.
+  ``worker``, ``finished_utc``; for ``model_rest`` the rest ensemble's ``predicted_rest_m``
+  (median) and its 5-95 % band ``predicted_rest_low_m``, ``predicted_rest_high_m``; for a
+  traverse (then ``ok``: the rover rests within the tolerance of the goal) ``goal_x_m``,
+  ``goal_y_m``, ``hops`` (trial hops included), ``trial_hops``, ``final_distance_m`` (from the
+  goal), ``final_x_m``, ``final_y_m``. A file of an earlier version gets the columns added at
+  its table's end when opened.
 - table ``studies``: the study file's text each time it was run, with the time.
 
 A run is inserted once (``INSERT OR IGNORE`` on the id): a rerun, or two writers, never repeat it.
@@ -78,10 +83,12 @@ CONTROL_OUTPUT_COLUMNS = (
     "touchdown_m", "touchdown_error_m", "touchdown_rel_error", "touchdown_x_m", "touchdown_y_m", "flight_time_s",
     "rest_m", "rest_error_m", "rest_rel_error", "bounces", "rhs_evaluations",
     "trial_wall_time_s", "plan_wall_time_s", "hop_wall_time_s", "wall_time_s", "settle_wall_time_s",
-    "task_wall_time_s", "worker", "finished_utc")
+    "task_wall_time_s", "worker", "finished_utc",
+    "predicted_rest_m", "predicted_rest_low_m", "predicted_rest_high_m",
+    "goal_x_m", "goal_y_m", "hops", "trial_hops", "final_distance_m", "final_x_m", "final_y_m")
 _TEXT_COLUMNS = {"id", "study", "part", "terrain", "overrides", "config", "method", "error", "wheel_pair",
                  "worker", "finished_utc"}
-_INTEGER_COLUMNS = {"idx", "terrain_seed", "ok", "bounces", "rhs_evaluations"}
+_INTEGER_COLUMNS = {"idx", "terrain_seed", "ok", "bounces", "rhs_evaluations", "hops", "trial_hops"}
 
 
 def _column(name: str) -> str:
@@ -193,6 +200,11 @@ def _check_schema(db: sqlite3.Connection, path: pathlib.Path) -> None:
     for _kind, table in objects:
         have = _columns(db, table)
         if have == expected[table]:
+            continue
+        if have == expected[table][:len(have)]:
+            # A file of an earlier version, whose table ends where today's adds columns: add them.
+            for name, kind, _key in expected[table][len(have):]:
+                db.execute(f"ALTER TABLE {table} ADD COLUMN {name} {kind}")
             continue
         names, wanted = [c[0] for c in have], [c[0] for c in expected[table]]
         missing = [n for n in wanted if n not in names]

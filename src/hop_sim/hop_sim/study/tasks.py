@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import socket
 import time
@@ -107,9 +108,12 @@ def execute(run: Run) -> dict[str, Any]:
 
 def execute_task(runs: list[Run]) -> list[dict[str, Any]]:
     """The rows of a task's runs (``Run.task``), in their order: a take-off run alone
-    (``execute``), or a control task (``execute_control``)."""
+    (``execute``), a traverse alone (``execute_traverse``), or a control task
+    (``execute_control``)."""
     if runs[0].control is None:
         return [execute(run) for run in runs]
+    if "tolerance_m" in runs[0].control:
+        return [execute_traverse(run) for run in runs]
     return execute_control(runs)
 
 
@@ -142,10 +146,7 @@ def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
         state = _start(built)
         settle_s = time.perf_counter() - t0
         sim = built.simulation
-        g = control["g_m_s2"] or float(np.linalg.norm(sim.gravity.acceleration(state[0:3])))
-        settings = Settings(g_m_s2=g, omega_f0_rad_s=abs(cfg["brake.omega_f0_rad_s"]), t_c_s=cfg["brake.t_c_s"],
-                            beta_trial_rad_s2=control["beta_trial_rad_s2"],
-                            beta_max_rad_s2=control["beta_max_rad_s2"], follow=control["follow"])
+        settings = _settings(cfg, control, sim, state)
         pair, sign, heading = strategy.direction(control["heading_rad"], state)
         flat = _flat_calibration(cfg, pair, sign, settings) if "flat" in methods else None
         trial, outcomes = strategy.play(sim, state, control["heading_rad"], targets, methods, settings, flat)
@@ -162,6 +163,50 @@ def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
     return rows
 
 
+#: A study's traverse methods as (planner method, aim) of ``strategy.traverse``.
+TRAVERSE_PLANNERS = {"paper": ("paper", "touchdown"), "shooting": ("shooting", "touchdown"),
+                     "model": ("model", "touchdown"), "model_rest": ("model", "rest")}
+
+
+def _settings(cfg: dict[str, Any], control: dict[str, Any], sim, state) -> Settings:
+    """The controller's settings of a control run, eq. 31's g defaulting to |gravity| at the start."""
+    g = control["g_m_s2"] or float(np.linalg.norm(sim.gravity.acceleration(state[0:3])))
+    return Settings(g_m_s2=g, omega_f0_rad_s=abs(cfg["brake.omega_f0_rad_s"]), t_c_s=cfg["brake.t_c_s"],
+                    beta_trial_rad_s2=control["beta_trial_rad_s2"], beta_max_rad_s2=control["beta_max_rad_s2"],
+                    follow=control["follow"])
+
+
+def execute_traverse(run: Run) -> dict[str, Any]:
+    """One traverse (``strategy.traverse``) from the run's settled start to the goal
+    ``target_m`` away along its heading; one row (``store.CONTROL_OUTPUT_COLUMNS``), ``ok``
+    when the rover rests within the tolerance. Never raises: a failure is the row's error."""
+    started = time.perf_counter()
+    row: dict[str, Any] = {"ok": False, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    cfg, control = run.config, run.control
+    settle_s = 0.0
+    try:
+        built = _scenario(cfg)
+        t0 = time.perf_counter()
+        state = _start(built)
+        settle_s = time.perf_counter() - t0
+        sim = built.simulation
+        settings = _settings(cfg, control, sim, state)
+        heading, target = control["heading_rad"], control["target_m"]
+        goal = (float(state[0]) + target * math.cos(heading), float(state[1]) + target * math.sin(heading))
+        method, aim = TRAVERSE_PLANNERS[control["method"]]
+        done = strategy.traverse(sim, sim.gravity, state, strategy.simulated_hop(sim, settings), goal,
+                                 control["tolerance_m"], control["max_hops"], method, aim, settings)
+        row.update(ok=done.success, error=done.reason or None, goal_x_m=goal[0], goal_y_m=goal[1],
+                   hops=len(done.legs), trial_hops=done.trial_hops, final_distance_m=done.final_distance_m,
+                   final_x_m=done.final_xy[0], final_y_m=done.final_xy[1],
+                   planned_heading_rad=math.atan2(goal[1] - state[1], goal[0] - state[0]))
+    except Exception as exc:  # noqa: BLE001 - any failure of a run is its result
+        row["error"] = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+    row["settle_wall_time_s"] = settle_s
+    row["wall_time_s"] = row["task_wall_time_s"] = time.perf_counter() - started
+    return row
+
+
 def control_row(outcome, trial, settings) -> dict[str, Any]:
     """A control run's outputs (``store.CONTROL_OUTPUT_COLUMNS``) from its
     ``hop_sim.control.strategy.Outcome``, the task's trial hop and its ``settings.Settings``."""
@@ -176,6 +221,9 @@ def control_row(outcome, trial, settings) -> dict[str, Any]:
     if plan is not None:
         row.update(beta_rad_s2=plan.beta_rad_s2, predicted_v_h_m_s=plan.v_h_m_s,
                    predicted_flight_time_s=plan.flight_time_s, plan_wall_time_s=outcome.plan_wall_time_s)
+    if outcome.rest is not None:
+        low, high = outcome.rest.band_m
+        row.update(predicted_rest_m=outcome.rest.median_m, predicted_rest_low_m=low, predicted_rest_high_m=high)
     if outcome.first is not None:
         f = outcome.first.result
         row.update(first_beta_rad_s2=outcome.first.beta_rad_s2,
