@@ -133,6 +133,11 @@ def test_control_study_rows_have_the_stated_columns_and_a_rerun_skips_them(tmp_p
     ("{targets_m: [1.0], headings_rad: north}", "", "headings_rad = 'north'"),
     ("{targets_m: [1.0], beta_trial_rad_s2: 0}", "", "beta_trial_rad_s2 = 0.0: must be > 0"),
     ("{targets_m: [1.0]}", "    grid: {brake.beta_rad_s2: [20.0, 40.0]}\n", "chosen by the controller"),
+    ("{targets_m: [1.0], methods: [model_rest]}", "", "model_rest aims at the rest point, so it needs follow: rest"),
+    ("{targets_m: [1.0], traverse: {tolerance_m: 0}}", "", "traverse.tolerance_m = 0.0: must be > 0"),
+    ("{targets_m: [1.0], traverse: {max_hops: 2.5}}", "", "traverse.max_hops = 2.5: must be an integer >= 1"),
+    ("{targets_m: [1.0], traverse: {hops: 3}}", "", "unknown key 'hops'"),
+    ("{targets_m: [1.0], methods: [repeated], traverse: {}}", "", "method 'repeated' does not traverse"),
 ])
 def test_bad_control_block_is_a_one_line_error_before_any_run(tmp_path, capsys, control, extra, words):
     out = tmp_path / "out"
@@ -163,3 +168,48 @@ def test_shipped_control_studies_are_valid(name, methods):
     assert {r.control["method"] for r in s.runs} == methods
     assert {"flat", "rocks_1_2cm", "rocks_11_12cm"} <= {r.terrain for r in s.runs}
     assert all(r.control["beta_trial_rad_s2"] == 20.0 for r in s.runs)
+
+
+def test_a_traverse_part_runs_one_traverse_per_run_and_reports_it(tmp_path):
+    # Flat ground, goals 2 m and 3 m along +x, within 0.5 m, at most 6 hops, paper and model:
+    # each run is one traverse (its own task); its row says where it ended and in how many hops.
+    path = _write(tmp_path, "{targets_m: [2.0, 3.0], methods: [paper, model], headings_rad: [0.0], "
+                            "traverse: {tolerance_m: 0.5, max_hops: 6}}")
+    spec = load_study(path)
+    assert len(spec.runs) == 4 and len({r.task for r in spec.runs}) == 4
+    assert all(r.control["follow"] == "rest" and r.control["max_hops"] == 6 for r in spec.runs)
+    out = store.prepare_output(tmp_path / "out")
+    outcome = runner.run_study(spec, out, workers=1)
+    assert (outcome.finished, outcome.failed) == (4, 0)
+    with store.ResultStore(out / "results.sqlite") as db:
+        rows = db.rows()
+    for r in rows:
+        assert r["ok"] and r["goal_x_m"] == pytest.approx(r["target_m"]) and abs(r["goal_y_m"]) < 1e-12
+        assert 1 <= r["trial_hops"] < r["hops"] <= 6
+        assert r["final_distance_m"] == pytest.approx(math.hypot(r["final_x_m"] - r["goal_x_m"], r["final_y_m"]))
+        assert (r["final_distance_m"] <= 0.5) == (r["error"] is None), r["error"]
+    from hop_sim.report import control as control_report
+    report = control_report.control(spec.parts[0], rows, tmp_path / "figures")
+    cells = report.numbers["traverse"]["all"]
+    assert {m: cells[m]["traverses"] for m in cells} == {"paper": 2, "model": 2}
+    assert all(cells[m]["reached"] == sum(r["final_distance_m"] <= 0.5 for r in rows if r["method"] == m)
+               for m in cells)
+    assert any("| all | model | 2 |" in line for line in report.lines)
+
+
+def test_a_results_file_of_an_earlier_version_gets_the_new_columns(tmp_path):
+    # A control_runs table that ends before today's last columns (as an older file has it) is
+    # opened: the columns are added at its end, the rows it held are kept.
+    path = tmp_path / "results.sqlite"
+    with store.ResultStore(path):
+        pass
+    with sqlite3.connect(path) as con:
+        con.execute("INSERT INTO studies (name, text, started_utc) VALUES ('old', 'x', 'then')")
+        for name in reversed(store.CONTROL_OUTPUT_COLUMNS[-10:]):
+            con.execute(f"ALTER TABLE control_runs DROP COLUMN {name}")
+    with store.ResultStore(path) as db:
+        assert db is not None
+    with sqlite3.connect(path) as con:
+        columns = tuple(c[1] for c in con.execute("PRAGMA table_info(control_runs)"))
+        assert con.execute("SELECT COUNT(*) FROM studies").fetchone()[0] == 1
+    assert columns == store.CONTROL_INPUT_COLUMNS + store.CONTROL_OUTPUT_COLUMNS

@@ -32,8 +32,15 @@ METHOD_LABELS = {
     "repeated": "repeated: k, theta_h from the real hop's own take-off, second hop",
     "shooting": "shooting: trial hop, integrated ballistic flight",
     "model": "model: trial hop, beta from the model's predicted hops",
+    "model_rest": "model_rest: trial hop, beta whose ensemble of perturbed models rests at the target on median",
 }
-METHOD_ORDER = ("flat", "paper", "repeated", "shooting", "model")
+METHOD_ORDER = ("flat", "paper", "repeated", "shooting", "model", "model_rest")
+TRAVERSE_LABELS = {
+    "paper": "paper: eqs. 30-31, re-calibrated on every hop (the paper's strategy repeated)",
+    "shooting": "shooting: the integrated ballistic flight, re-calibrated on every hop",
+    "model": "model: each hop's first touchdown aimed at the goal by the model",
+    "model_rest": "model_rest: each hop's predicted median rest aimed at the goal",
+}
 #: What a control figure's caption states from the rows' configurations (beta is the plan's).
 CAPTION_KEYS = ("contact.friction_mu", "brake.t_c_s")
 #: The quantity of an error column, as a figure names it.
@@ -196,8 +203,59 @@ def _takeoff_model(part, rows, folder: pathlib.Path, stem: str) -> list[str]:
     return save(fig, folder, stem)
 
 
+def traverse(part, rows: list[dict]) -> PartReport:
+    """A control part of traverses (``rows``: those that ran): how often each method brings the
+    rover to rest within the tolerance of the goal, in how many hops, and how far it ends."""
+    tolerance, budget = part.control.traverse
+    methods, groups = _methods(rows), _groups(rows)
+    lines = [f"Traverses to goals {', '.join(f'{t:g}' for t in part.control.targets_m)} m away, one random heading "
+             f"per start; done when the rover rests within {tolerance:g} m of the goal, at most {budget} hops (trial "
+             f"hops included); every hop followed to rest.", ""]
+    lines += [f"- `{m}`: {TRAVERSE_LABELS[m]}" for m in methods] + [""]
+    lines += ["| terrain | method | traverses | reached | hops, median (reached) | hops, median (all) "
+              "| final distance median (m) | final distance 90th pct (m) | how the others ended |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    numbers: dict[str, dict] = {}
+    for g in groups + ["all"]:
+        for m in methods:
+            sel = [r for r in rows if r["method"] == m and (g == "all" or group_label(r) == g)]
+            if not sel:
+                continue
+            reached = [r for r in sel if r["final_distance_m"] is not None and r["final_distance_m"] <= tolerance]
+            final = np.array([r["final_distance_m"] for r in sel if r["final_distance_m"] is not None], dtype=float)
+            ends: dict[str, int] = {}
+            for r in sel:
+                if r not in reached:
+                    kind = "budget spent" if "budget" in (r["error"] or "") else (r["error"] or "?").split(":")[0]
+                    ends[kind] = ends.get(kind, 0) + 1
+            cell = {"traverses": len(sel), "reached": len(reached),
+                    "hops_median_reached": float(np.median([r["hops"] for r in reached])) if reached else math.nan,
+                    "hops_median": float(np.median([r["hops"] for r in sel])),
+                    "final_median_m": float(np.median(final)) if len(final) else math.nan,
+                    "final_p90_m": float(np.percentile(final, 90)) if len(final) else math.nan, "ends": ends}
+            numbers.setdefault(g, {})[m] = cell
+            lines.append(f"| {g} | {m} | {len(sel)} | {len(reached)} ({100 * len(reached) / len(sel):.0f}%) | "
+                         f"{cell['hops_median_reached']:g} | {cell['hops_median']:g} | {cell['final_median_m']:.3f} | "
+                         f"{cell['final_p90_m']:.3f} | " + (", ".join(f"{k} ({n})" for k, n in ends.items()) or "-") + " |")
+    return PartReport({"runs_ok": len(rows), "traverse": numbers}, [], lines + [""])
+
+
+def _band_coverage(rows) -> list[str]:
+    """How often the real hop rests inside the rest ensemble's 5-95 % band (``model_rest``)."""
+    banded = [r for r in rows if r["method"] == "model_rest" and r["predicted_rest_low_m"] is not None
+              and r["rest_m"] is not None]
+    if not banded:
+        return []
+    inside = sum(r["predicted_rest_low_m"] <= r["rest_m"] <= r["predicted_rest_high_m"] for r in banded)
+    width = np.median([(r["predicted_rest_high_m"] - r["predicted_rest_low_m"]) / r["target_m"] for r in banded])
+    return [f"- `model_rest`: the real hop rests inside the ensemble's 5-95 % band in {inside} of {len(banded)} hops; "
+            f"the band's width is {100 * width:.0f}% of the target (median).", ""]
+
+
 def control(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     """The analysis of one ``analysis: control`` part (``rows``: its ok rows)."""
+    if part.control.traverse is not None:
+        return traverse(part, rows)
     if not rows:
         return PartReport({"runs_ok": 0}, [], ["No real hop touched down."])
     methods, groups = _methods(rows), _groups(rows)
@@ -223,7 +281,7 @@ def control(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         lines += [f"![rest error per terrain and method]({rel(figures[-2])})", "", "Rest position (after the bounces), "
                   "absolute relative error:", ""]
         table, rest = _stats_table(rows, "rest_rel_error", methods, groups)
-        lines += table + [""]
+        lines += table + [""] + _band_coverage(rows)
         numbers["rest"] = rest
     model = _takeoff_model(part, rows, folder, f"{part.name}_takeoff_model")
     if model:

@@ -32,7 +32,7 @@ and a killed writer leaves every committed row intact):
   trial, hops and planning), ``settle_wall_time_s``, ``task_wall_time_s`` (the whole task);
   ``worker``, ``finished_utc``; for ``model_rest`` the rest ensemble's ``predicted_rest_m``
   (median) and its 5-95 % band ``predicted_rest_low_m``, ``predicted_rest_high_m``; for a
-  traverse (then ``ok``: the rover rests within the tolerance of the goal) ``goal_x_m``,
+  traverse (then ``ok``: it ran; ``error``: why it ended short of the goal) ``goal_x_m``,
   ``goal_y_m``, ``hops`` (trial hops included), ``trial_hops``, ``final_distance_m`` (from the
   goal), ``final_x_m``, ``final_y_m``. A file of an earlier version gets the columns added at
   its table's end when opened.

@@ -178,8 +178,9 @@ def _settings(cfg: dict[str, Any], control: dict[str, Any], sim, state) -> Setti
 
 def execute_traverse(run: Run) -> dict[str, Any]:
     """One traverse (``strategy.traverse``) from the run's settled start to the goal
-    ``target_m`` away along its heading; one row (``store.CONTROL_OUTPUT_COLUMNS``), ``ok``
-    when the rover rests within the tolerance. Never raises: a failure is the row's error."""
+    ``target_m`` away along its heading; one row (``store.CONTROL_OUTPUT_COLUMNS``), ``ok`` when
+    the traverse ran (reached, or ended with its reason in ``error``: the budget spent, a plan
+    refused, a hop that did not come to rest). Never raises: a failure is the row's error."""
     started = time.perf_counter()
     row: dict[str, Any] = {"ok": False, "worker": f"{socket.gethostname()}:{os.getpid()}"}
     cfg, control = run.config, run.control
@@ -196,7 +197,7 @@ def execute_traverse(run: Run) -> dict[str, Any]:
         method, aim = TRAVERSE_PLANNERS[control["method"]]
         done = strategy.traverse(sim, sim.gravity, state, strategy.simulated_hop(sim, settings), goal,
                                  control["tolerance_m"], control["max_hops"], method, aim, settings)
-        row.update(ok=done.success, error=done.reason or None, goal_x_m=goal[0], goal_y_m=goal[1],
+        row.update(ok=True, error=done.reason or None, goal_x_m=goal[0], goal_y_m=goal[1],
                    hops=len(done.legs), trial_hops=done.trial_hops, final_distance_m=done.final_distance_m,
                    final_x_m=done.final_xy[0], final_y_m=done.final_xy[1],
                    planned_heading_rad=math.atan2(goal[1] - state[1], goal[0] - state[0]))
