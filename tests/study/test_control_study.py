@@ -213,3 +213,12 @@ def test_a_results_file_of_an_earlier_version_gets_the_new_columns(tmp_path):
         columns = tuple(c[1] for c in con.execute("PRAGMA table_info(control_runs)"))
         assert con.execute("SELECT COUNT(*) FROM studies").fetchone()[0] == 1
     assert columns == store.CONTROL_INPUT_COLUMNS + store.CONTROL_OUTPUT_COLUMNS
+
+
+def test_shipped_traverse_and_rest_studies_are_valid():
+    traverse, rest = load_study(STUDIES / "traverse.yaml"), load_study(STUDIES / "rest.yaml")
+    assert len(traverse.runs) == 126 and all(p.control.traverse == (0.5, 10) for p in traverse.parts)
+    assert {r.control["target_m"] for r in traverse.runs} == {2.0, 5.0, 10.0}
+    assert len({r.terrain for r in traverse.runs}) == 7
+    assert len(rest.runs) == 72 and all(r.control["follow"] == "rest" for r in rest.runs)
+    assert {r.control["method"] for r in rest.runs} == {"paper", "model", "model_rest"}
