@@ -24,11 +24,21 @@ A request it
 cannot meet comes back with success = false and the reason, and the node keeps serving. The
 studies play the same functions on the simulation directly (``strategy.play``).
 
+``/hop_to`` (action ``hop_msgs/action/HopTo``) takes a goal point and a tolerance and runs
+``strategy.traverse`` with the hops commanded through the simulator: a trial hop where no
+calibration holds, then hops planned by the goal's ``method`` and ``aim`` (empty: the ``method``
+parameter; the rest point for ``"model"``), each re-calibrating k and theta_h from its own
+take-off, until the rover rests within the tolerance or the budget (``max_hops``, else
+``hop_to_max_hops``) is spent. Feedback after each hop; a cancel ends it after the hop in flight;
+a goal it cannot take (not finite, farther than ``hop_to_range_m``, a tolerance <= 0, an unknown
+method or aim) ends at once, aborted with the reason. It shares the node's calibration with
+``/plan_hop``, and one request of either kind is served at a time.
+
 Parameters: ``hop_sim.control.settings.CONTROLLER_DEFAULTS`` (``beta_trial_rad_s2`` 20,
 ``beta_max_rad_s2`` 1000, ``omega_f0_rad_s`` 5000 rpm, ``t_c_s`` 0.05, ``g_m_s2`` 1e-4,
 ``calibration_radius_m`` 1.0, ``hop_timeout_s`` (wall time allowed per commanded hop) 120,
-``method`` "paper"), and the gravity model for ``"shooting"``, named and validated as the
-simulator's configuration keys (``hop_sim.config``): ``gravity.model`` ("uniform": ``g_m_s2``
+``method`` "paper", ``hop_to_max_hops`` 10, ``hop_to_range_m`` 50), and the gravity model for
+``"shooting"``, named and validated as the simulator's configuration keys (``hop_sim.config``): ``gravity.model`` ("uniform": ``g_m_s2``
 along -z; or "point_mass"), ``gravity.body`` ("none", or a preset of
 ``hop_sim.model.gravity.BODIES``), ``gravity.gm_m3_s2``, ``gravity.radius_m``,
 ``gravity.spin_period_s`` and ``gravity.latitude_deg`` (90). Give the controller the
