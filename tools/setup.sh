@@ -83,7 +83,8 @@ if [ "$(cat "$ws/install/.hop-sources" 2>/dev/null)" != "$src_hash" ]; then
 fi
 
 # The Numba kernels compile on first use; doing it here keeps that out of the first run.
-kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/model/overlap.py" "$root/src/hop_sim/hop_sim/model/polygon.py" \
+kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/model/overlap.py" "$root/src/hop_sim/hop_sim/model/overlap_scratch.py" \
+  "$root/src/hop_sim/hop_sim/model/polygon.py" \
   "$root/src/hop_sim/hop_sim/model/separation.py" \
   "$root/src/hop_sim/hop_sim/model/contact.py" "$root/src/hop_sim/hop_sim/model/attitude.py" \
   "$root/src/hop_sim/hop_sim/sim/dynamics.py" "$root/src/hop_sim/hop_sim/sim/rhs.py" \

@@ -24,7 +24,8 @@ Steps of a rock pair:
    lower-index end so that the two faces sharing it share the vertex, and closes the hole
    with a cap face on the plane, its vertices ordered by angle about their mean. Faces left
    with fewer than 3 vertices are dropped. Each face carries whether it lies on the rock's
-   surface.
+   surface. Bodies with apart bounding boxes, or one beyond a face plane of the other, are
+   answered at once (``_apart``). The pieces live in scratch made once a call (``overlap_scratch``).
 2. Contact normal: the normalised sum of the Newell area vectors of the overlap faces on the
    rock's surface; if it vanishes (below ``NORMAL_SUM_TOL`` of the total face area), the
    direction from the rock's centroid to the rover's.
@@ -47,6 +48,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
+from hop_sim.model.overlap_scratch import (_after_cut, _column_room, _copied, _cut_room, _element_room, _longer,
+                                           _piece, _work, _work_for)
 from hop_sim.model.polygon import area_centroid, clip_polygon
 
 __all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "ground_elements", "ground_outlined", "overlap_vertices",
@@ -56,13 +59,20 @@ __all__ = ["NORMAL_SUM_TOL", "VERTICAL_TOL", "ground_elements", "ground_outlined
 VERTICAL_TOL = 1e-12
 #: As in ``geometry``: the normal sum counts as vanished below this fraction of the area.
 NORMAL_SUM_TOL = 1e-9
+#: Bodies one of which lies farther than this (m) beyond a face plane of the other do not
+#: overlap (``_overlap``): far above the rounding of the cuts (~1e-15 m) and of a rock's
+#: vertices on its planes.
+SEPARATION_TOL = 1e-9
 
 _jit = nb.njit(cache=True, nogil=True)
+# For kernels that take scratch as tuples of arrays (``overlap_scratch``): a tuple passed to a
+# compiled call updates each array's reference count, which costs more than a small step.
+_jit_inline = nb.njit(cache=True, nogil=True, inline='always')
 
 
 @_jit
 def _plane_basis(n):
-    """``e1, e2`` (3,) orthonormal with ``e1 x e2 = n`` (``geometry._plane_basis``)."""
+    """``e1, e2`` (3-tuples) orthonormal with ``e1 x e2 = n`` (``geometry._plane_basis``)."""
     x, y, z = n[0], n[1], n[2]
     ax, ay, az = abs(x), abs(y), abs(z)
     if ax <= ay and ax <= az:
@@ -73,9 +83,7 @@ def _plane_basis(n):
         u, v, w = -y, x, 0.0
     norm = (u * u + v * v + w * w) ** 0.5
     u, v, w = u / norm, v / norm, w / norm
-    e1 = np.array([u, v, w])
-    e2 = np.array([y * w - z * v, z * u - x * w, x * v - y * u])
-    return e1, e2
+    return (u, v, w), (y * w - z * v, z * u - x * w, x * v - y * u)
 
 
 @_jit
@@ -97,34 +105,33 @@ def _flatten(face_index, face_count):
 
 
 # Long, kept whole for speed: split, its steps would hand a dozen scratch arrays from call to call.
-@_jit
-def _cut(V, idx, start, count, N, O, onb, n, d, cap_on_body):
-    """The polyhedron cut to ``n . x <= d``; ``nf = 0`` when nothing with volume is left.
-
-    Returns ``(V, idx, start, count, N, O, onb, nf)``; the first ``nf`` rows are valid.
-    """
-    nv = V.shape[0]
-    nf = count.shape[0]
-    ns = idx.shape[0]
-    s = np.empty(nv)
+@_jit_inline
+def _cut(src, nv, nf, n, d, cap_on_body, dst, scratch):
+    """The piece ``src`` (``_piece``; its first ``nv`` vertices and ``nf`` faces) cut to
+    ``n . x <= d``, written into the piece ``dst`` with the scratch ``scratch`` (``_cut_room``),
+    or into bigger ones where those have not the room. Returns ``(piece, nv, nf)``, ``nf = 0``
+    when nothing with volume is left."""
+    V, idx, start, count, N, O, onb = src
+    ns = 0
+    for f in range(nf):
+        ns += count[f]
+    most_v, most_s, most_f = _after_cut(nv, ns, nf)
+    if dst[0].shape[0] < most_v or dst[1].shape[0] < most_s or dst[2].shape[0] < most_f:
+        dst = _piece(most_v, most_s, most_f)
+    s, remap, edge_lo, edge_hi, cap, angle = scratch
+    if s.shape[0] < nv or edge_lo.shape[0] < ns:
+        s, remap, edge_lo, edge_hi, cap, angle = _cut_room(nv, ns)
+    out_V, out_idx, out_start, out_count, out_N, out_O, out_onb = dst
     for i in range(nv):
         s[i] = V[i, 0] * n[0] + V[i, 1] * n[1] + V[i, 2] * n[2] - d
-    remap = np.full(nv, -1, np.int64)
     n_kept = 0
     for i in range(nv):
+        remap[i] = -1
         if s[i] <= 0.0:
             remap[i] = n_kept
             n_kept += 1
     # Crossed edges, each once, as (lower, higher) vertex index.
-    edge_lo = np.empty(ns, np.int64)
-    edge_hi = np.empty(ns, np.int64)
     n_edges = 0
-    out_idx = np.empty(ns + nf, np.int64)
-    out_start = np.empty(nf + 1, np.int64)
-    out_count = np.empty(nf + 1, np.int64)
-    out_N = np.empty((nf + 1, 3))
-    out_O = np.empty(nf + 1)
-    out_onb = np.empty(nf + 1, np.bool_)
     n_out = 0
     slot = 0
     for f in range(nf):
@@ -153,23 +160,23 @@ def _cut(V, idx, start, count, N, O, onb, n, d, cap_on_body):
         if slot - first >= 3:
             out_start[n_out] = first
             out_count[n_out] = slot - first
-            out_N[n_out] = N[f]
+            for c3 in range(3):
+                out_N[n_out, c3] = N[f, c3]
             out_O[n_out] = O[f]
             out_onb[n_out] = onb[f]
             n_out += 1
         else:
             slot = first
-    out_V = np.empty((n_kept + n_edges, 3))
     for i in range(nv):
         if remap[i] >= 0:
-            out_V[remap[i]] = V[i]
+            for c3 in range(3):
+                out_V[remap[i], c3] = V[i, c3]
     for k in range(n_edges):
         lo, hi = edge_lo[k], edge_hi[k]
         t = s[lo] / (s[lo] - s[hi])
         for c3 in range(3):
             out_V[n_kept + k, c3] = V[lo, c3] + t * (V[hi, c3] - V[lo, c3])
     # The cap: kept vertices on the plane, then the new ones, ordered by angle about their mean.
-    cap = np.empty(nv + n_edges, np.int64)
     n_cap = 0
     for i in range(nv):
         if remap[i] >= 0 and s[i] == 0.0:
@@ -180,27 +187,26 @@ def _cut(V, idx, start, count, N, O, onb, n, d, cap_on_body):
         n_cap += 1
     if n_cap >= 3:
         e1, e2 = _plane_basis(n)
-        mean = np.zeros(3)
+        m0 = m1 = m2 = 0.0
         for k in range(n_cap):
-            mean += out_V[cap[k]]
-        mean /= n_cap
-        angle = np.empty(n_cap)
+            m0 += out_V[cap[k], 0]
+            m1 += out_V[cap[k], 1]
+            m2 += out_V[cap[k], 2]
+        m0, m1, m2 = m0 / n_cap, m1 / n_cap, m2 / n_cap
         for k in range(n_cap):
-            r0, r1, r2 = out_V[cap[k], 0] - mean[0], out_V[cap[k], 1] - mean[1], out_V[cap[k], 2] - mean[2]
+            r0, r1, r2 = out_V[cap[k], 0] - m0, out_V[cap[k], 1] - m1, out_V[cap[k], 2] - m2
             angle[k] = np.arctan2(r0 * e2[0] + r1 * e2[1] + r2 * e2[2], r0 * e1[0] + r1 * e1[1] + r2 * e1[2])
-        order = np.argsort(angle)
-        final_idx = np.empty(slot + n_cap, np.int64)
-        final_idx[:slot] = out_idx[:slot]
+        order = np.argsort(angle[:n_cap])
         for k in range(n_cap):
-            final_idx[slot + k] = cap[order[k]]
+            out_idx[slot + k] = cap[order[k]]
         out_start[n_out] = slot
         out_count[n_out] = n_cap
-        out_N[n_out] = n
+        for c3 in range(3):
+            out_N[n_out, c3] = n[c3]
         out_O[n_out] = d
         out_onb[n_out] = cap_on_body
         n_out += 1
-        out_idx = final_idx
-    return out_V, out_idx, out_start, out_count, out_N, out_O, out_onb, n_out
+    return dst, n_kept + n_edges, n_out
 
 
 @_jit
@@ -225,14 +231,70 @@ def _centroid(V, idx, start, count):
 
 
 @_jit
-def _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO):
-    """Step 1: the overlap as ``(V, idx, start, count, N, O, on_body, nf)``, ``nf = 0`` if none.
-    Faces are flat index lists with per-face start and count.
+def _beyond_a_face(P, N, O):
+    """Whether every point ``P`` lies more than ``SEPARATION_TOL`` beyond one of the planes
+    ``N . x = O``."""
+    for f in range(N.shape[0]):
+        lo = np.inf
+        for i in range(P.shape[0]):
+            lo = min(lo, P[i, 0] * N[f, 0] + P[i, 1] * N[f, 1] + P[i, 2] * N[f, 2] - O[f])
+        if lo > SEPARATION_TOL:
+            return True
+    return False
+
+
+@_jit
+def _apart(rV, rN, rO, bV, bN, bO):
+    """Whether two bodies certainly do not overlap with volume: their bounding boxes at most
+    touch, or one lies beyond a face plane of the other (``SEPARATION_TOL``). ``_overlap`` would
+    find the same, after its cuts: its pieces stay in each body to rounding."""
+    for a in range(3):
+        r_lo, r_hi = np.inf, -np.inf
+        for i in range(rV.shape[0]):
+            r_lo, r_hi = min(r_lo, rV[i, a]), max(r_hi, rV[i, a])
+        b_lo, b_hi = np.inf, -np.inf
+        for i in range(bV.shape[0]):
+            b_lo, b_hi = min(b_lo, bV[i, a]), max(b_hi, bV[i, a])
+        if r_lo >= b_hi or b_lo >= r_hi:
+            return True
+    return _beyond_a_face(rV, bN, bO) or _beyond_a_face(bV, rN, rO)
+
+
+@_jit
+def _most_beyond(V, nv, cN, cO, done):
+    """The plane ``cN . x = cO`` not ``done`` that the most of the first ``nv`` vertices ``V`` lie
+    beyond: its index, -1 if none has any beyond, -2 if one has them all on or beyond. A plane no
+    vertex lies beyond cuts nothing, now or later (the piece only shrinks): it is marked done."""
+    best, most = -1, 0
+    for j in range(cN.shape[0]):
+        if done[j]:
+            continue
+        lo = np.inf
+        beyond = 0
+        for i in range(nv):
+            s = V[i, 0] * cN[j, 0] + V[i, 1] * cN[j, 1] + V[i, 2] * cN[j, 2] - cO[j]
+            lo = min(lo, s)
+            if s > 0.0:
+                beyond += 1
+        if lo >= 0.0:
+            return -2
+        if beyond == 0:
+            done[j] = True
+        elif beyond > most:
+            best, most = j, beyond
+    return best
+
+
+@_jit_inline
+def _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, work):
+    """Step 1: the overlap as ``(piece, nv, nf)`` (``_piece``), ``nf = 0`` if none, cut in the
+    pieces of ``work`` (``_work``) in turn. Faces are flat index lists with per-face start and
+    count.
 
     The cuts come in the order that shrinks the piece fastest: each time by the plane that
-    the most vertices of the piece lie beyond. A plane no vertex lies beyond cuts nothing, now
-    or later (the piece only shrinks); a plane every vertex lies on or beyond leaves nothing.
+    the most vertices of the piece lie beyond (``_most_beyond``). For bodies not ``_apart``.
     """
+    room, spare, scratch, done, _ = work
     clip_body = bN.shape[0] >= rN.shape[0]
     if clip_body:
         V, idx, start, count, N, O = bV, b_idx, b_start, b_count, bN, bO
@@ -240,39 +302,24 @@ def _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, b
     else:
         V, idx, start, count, N, O = rV, r_idx, r_start, r_count, rN, rO
         cN, cO = bN, bO
-    onb = np.full(N.shape[0], clip_body)
-    nf = N.shape[0]
-    for a in range(3):
-        if rV[:, a].min() >= bV[:, a].max() or bV[:, a].min() >= rV[:, a].max():
-            return V, idx, start, count, N, O, onb, 0
-    n_planes = cN.shape[0]
-    done = np.zeros(n_planes, np.bool_)
-    while True:
-        best, most = -1, 0
-        for j in range(n_planes):
-            if done[j]:
-                continue
-            lo = np.inf
-            beyond = 0
-            for i in range(V.shape[0]):
-                s = V[i, 0] * cN[j, 0] + V[i, 1] * cN[j, 1] + V[i, 2] * cN[j, 2] - cO[j]
-                lo = min(lo, s)
-                if s > 0.0:
-                    beyond += 1
-            if lo >= 0.0:
-                return V, idx, start, count, N, O, onb, 0
-            if beyond == 0:
-                done[j] = True
-            elif beyond > most:
-                best, most = j, beyond
-        if best < 0:
-            break
+    if done.shape[0] < cN.shape[0]:
+        done = np.empty(cN.shape[0], np.bool_)
+    done[:] = False
+    best = _most_beyond(V, V.shape[0], cN, cO, done)
+    if best == -2:
+        return room, 0, 0
+    piece = _copied(V, idx, start, count, N, O, clip_body, room)
+    nv, nf = V.shape[0], count.shape[0]
+    while best >= 0:
         done[best] = True
-        V, idx, start, count, N, O, onb, nf = _cut(V, idx, start[:nf], count[:nf], N[:nf], O[:nf], onb[:nf],
-                                                   cN[best], cO[best], not clip_body)
+        cut, nv, nf = _cut(piece, nv, nf, cN[best], cO[best], not clip_body, spare, scratch)
+        spare, piece = piece, cut
         if nf == 0:
             break
-    return V, idx, start, count, N, O, onb, nf
+        best = _most_beyond(piece[0], nv, cN, cO, done)
+        if best == -2:
+            return piece, nv, 0
+    return piece, nv, nf
 
 
 @_jit
@@ -281,8 +328,11 @@ def overlap_vertices(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     do not overlap with volume): for a shallow overlap, the corners of the contact patch."""
     r_idx, r_start, r_count = _flatten(rF, rC)
     b_idx, b_start, b_count = _flatten(bF, bC)
-    V, _, _, _, _, _, _, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO)
-    return V.copy() if nf > 0 else np.zeros((0, 3))
+    if _apart(rV, rN, rO, bV, bN, bO):
+        return np.zeros((0, 3))
+    work = _work_for(rV, r_idx, rN, rF, bV, b_idx, bN, bF)
+    piece, nv, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, work)
+    return piece[0][:nv].copy() if nf > 0 else np.zeros((0, 3))
 
 
 @_jit
@@ -294,9 +344,12 @@ def pair_elements(rV, rF, rC, rN, rO, bV, bF, bC, bN, bO):
     """
     r_idx, r_start, r_count = _flatten(rF, rC)
     b_idx, b_start, b_count = _flatten(bF, bC)
-    centers, area, depth, n, _, _ = _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO,
-                                          False)
-    return centers, area, depth, n
+    if _apart(rV, rN, rO, bV, bN, bO):
+        return np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0])
+    work = _work_for(rV, r_idx, rN, rF, bV, b_idx, bN, bF)
+    out, k, n = _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, False, work,
+                      _element_room(16, 0), 0)
+    return out[0][:k], out[2][:k], out[3][:k], np.array(n)
 
 
 @_jit
@@ -328,56 +381,55 @@ def rocks_outlined(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, p
 @_jit
 def _rocks(rV, rF, rC, rN, rO, ids, pV, p_idx, p_fstart, p_fcount, pN, pO, rock_v0, rock_nv, rock_f0, rock_nf,
            keep):
-    """``rocks_elements``, with the cells when ``keep``."""
-    r_idx, r_start, r_count = _flatten(rF, rC)
-    parts = []
-    total = 0
-    width = 1
+    """``rocks_elements``, with the cells when ``keep``: the rocks not ``_apart`` from the rover,
+    in one scratch sized for the largest. A rock's faces index ``p_idx`` from their own starts,
+    as the rover's do."""
+    near = np.empty(ids.shape[0], np.int64)
+    n_near = 0
     for r in ids:
         v0, f0, nfc = rock_v0[r], rock_f0[r], rock_nf[r]
-        s0 = p_fstart[f0]
-        s1 = p_fstart[f0 + nfc - 1] + p_fcount[f0 + nfc - 1]
-        part = _pair(rV, r_idx, r_start, r_count, rN, rO, pV[v0:v0 + rock_nv[r]], p_idx[s0:s1],
-                     p_fstart[f0:f0 + nfc] - s0, p_fcount[f0:f0 + nfc], pN[f0:f0 + nfc], pO[f0:f0 + nfc], keep)
-        parts.append(part)
-        total += part[1].shape[0]
-        width = max(width, part[4].shape[1])
-    centers = np.empty((total, 3))
-    normals = np.empty((total, 3))
-    area = np.empty(total)
-    depth = np.empty(total)
-    body = np.empty(total, np.int64)
-    all_cells = np.zeros((total if keep else 0, width, 3))
-    all_m = np.zeros(total if keep else 0, np.int64)
+        if not _apart(rV, rN, rO, pV[v0:v0 + rock_nv[r]], pN[f0:f0 + nfc], pO[f0:f0 + nfc]):
+            near[n_near] = r
+            n_near += 1
+    ids = near[:n_near]
+    r_idx, r_start, r_count = _flatten(rF, rC)
+    nv, ns, nf, width = rV.shape[0], r_idx.shape[0], rN.shape[0], rF.shape[1]
+    for r in ids:
+        nv, nf = max(nv, rock_nv[r]), max(nf, rock_nf[r])
+        n_slots = 0
+        for f in range(rock_f0[r], rock_f0[r] + rock_nf[r]):
+            n_slots += p_fcount[f]
+            width = max(width, p_fcount[f])
+        ns = max(ns, n_slots)
+    work = _work(nv, ns, nf, width)
+    out = _element_room(16 * n_near, 2 * width if keep else 0)
     k = 0
-    for q in range(len(parts)):
-        c, a, d, n, cells, cell_count = parts[q]
-        m = a.shape[0]
-        centers[k:k + m] = c
-        area[k:k + m] = a
-        depth[k:k + m] = d
-        if keep:
-            all_cells[k:k + m, :cells.shape[1]] = cells
-            all_m[k:k + m] = cell_count
-        for j in range(m):
-            normals[k + j] = n
-            body[k + j] = ids[q]
-        k += m
-    return centers, normals, area, depth, body, all_cells, all_m
+    for r in ids:
+        v0, f0, nfc = rock_v0[r], rock_f0[r], rock_nf[r]
+        first = k
+        out, k, n = _pair(rV, r_idx, r_start, r_count, rN, rO, pV[v0:v0 + rock_nv[r]], p_idx, p_fstart[f0:f0 + nfc],
+                          p_fcount[f0:f0 + nfc], pN[f0:f0 + nfc], pO[f0:f0 + nfc], keep, work, out, k)
+        normals, body = out[1], out[4]
+        for j in range(first, k):
+            normals[j, 0], normals[j, 1], normals[j, 2] = n[0], n[1], n[2]
+            body[j] = r
+    centers, normals, area, depth, body, cells, cell_count = out
+    return centers[:k], normals[:k], area[:k], depth[:k], body[:k], cells[:k], cell_count[:k]
 
 
-@_jit
-def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, keep):
-    """``pair_elements`` on flat faces, and the cells of ``_columns``."""
-    V, idx, start, count, N, O, onb, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO,
-                                                   bV, b_idx, b_start, b_count, bN, bO)
+@_jit_inline
+def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, keep, work, out, k):
+    """``pair_elements`` on flat faces, written to the elements ``out`` (``_element_room``) from
+    row ``k`` on by ``_columns`` (with their cells when ``keep``), in the scratch ``work``
+    (``_work``). Returns ``(out, k, n)``: ``out`` or a longer copy, the rows now filled, and the
+    contact normal (3-tuple)."""
+    piece, nv, nf = _overlap(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, bO, work)
     if nf == 0:
-        return (np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.array([0.0, 0.0, 1.0]), np.zeros((0, 0, 3)),
-                np.zeros(0, np.int64))
+        return out, k, (0.0, 0.0, 1.0)
+    V, idx, start, count, N, _, onb = piece
 
     # Step 2: the contact normal.
-    area_vec = np.zeros((nf, 3))
-    pushed = np.zeros(3)
+    p0 = p1 = p2 = 0.0
     total = 0.0
     for f in range(nf):
         p = idx[start[f]]
@@ -389,87 +441,78 @@ def _pair(rV, r_idx, r_start, r_count, rN, rO, bV, b_idx, b_start, b_count, bN, 
             acc0 += q1 * r2 - q2 * r1
             acc1 += q2 * r0 - q0 * r2
             acc2 += q0 * r1 - q1 * r0
-        area_vec[f, 0], area_vec[f, 1], area_vec[f, 2] = 0.5 * acc0, 0.5 * acc1, 0.5 * acc2
-        total += np.sqrt(area_vec[f, 0] ** 2 + area_vec[f, 1] ** 2 + area_vec[f, 2] ** 2)
+        a0, a1, a2 = 0.5 * acc0, 0.5 * acc1, 0.5 * acc2
+        total += np.sqrt(a0 ** 2 + a1 ** 2 + a2 ** 2)
         if onb[f]:
-            for c3 in range(3):
-                pushed[c3] += area_vec[f, c3]
-    size = np.sqrt(pushed[0] ** 2 + pushed[1] ** 2 + pushed[2] ** 2)
+            p0, p1, p2 = p0 + a0, p1 + a1, p2 + a2
+    size = np.sqrt(p0 ** 2 + p1 ** 2 + p2 ** 2)
     if size > NORMAL_SUM_TOL * total:
-        n = pushed / size
+        n = (p0 / size, p1 / size, p2 / size)
     else:
         away = _centroid(rV, r_idx, r_start, r_count) - _centroid(bV, b_idx, b_start, b_count)
         dist = np.sqrt(away[0] ** 2 + away[1] ** 2 + away[2] ** 2)
-        n = away / dist if dist > 0.0 else np.array([0.0, 0.0, 1.0])
+        n = (away[0] / dist, away[1] / dist, away[2] / dist) if dist > 0.0 else (0.0, 0.0, 1.0)
 
-    centers, area, depth, cells, cell_count = _columns(V, idx, start, count, N, nf, n, keep)
-    return centers, area, depth, n, cells, cell_count
+    out, k = _columns(V, idx, start, count, N, nv, nf, n, keep, work[4], out, k)
+    return out, k, n
 
 
 # Long, kept whole for speed: split, its steps would allocate and return the face polygons and boxes.
-@_jit
-def _columns(V, idx, start, count, N, nf, n, keep):
-    """Steps 3-4: the elements ``(centers (k, 3), area (k,), depth (k,), cells, cell_count)`` of
-    the overlap (its first ``nf`` faces) as columns along the unit normal ``n``. With ``keep``,
-    ``cells`` (k, W, 3) holds each element's cell polygon (first ``cell_count[k]`` rows, in
-    order) in the plane through its centre normal to ``n``; without, both are empty."""
+@_jit_inline
+def _columns(V, idx, start, count, N, nv, nf, n, keep, scratch, out, k):
+    """Steps 3-4: the elements of the overlap (its first ``nv`` vertices and ``nf`` faces) as
+    columns along the unit normal ``n``, written to ``out`` (``_element_room``) from row ``k`` on:
+    centre, area, depth and, with ``keep``, the cell polygon (first ``cell_count`` rows, in
+    order) in the plane through the centre normal to ``n``. ``scratch``: ``_column_room``'s
+    arrays (bigger ones are made if they have not the room). Returns ``(out, k)``: ``out`` or a
+    longer copy, and the rows now filled."""
     e1, e2 = _plane_basis(n)
-    nv = V.shape[0]
-    flat = np.empty((nv, 2))
-    height = np.empty(nv)
+    width = 0
+    for f in range(nf):
+        width = max(width, count[f])
+    flat, height, cos, bottom, top, polys, box, cur, nxt, dist = scratch
+    if flat.shape[0] < nv or cos.shape[0] < nf or polys.shape[1] < width:
+        flat, height, cos, bottom, top, polys, box, cur, nxt, dist = _column_room(nv, nf, width)
     for i in range(nv):
         flat[i, 0] = V[i, 0] * e1[0] + V[i, 1] * e1[1] + V[i, 2] * e1[2]
         flat[i, 1] = V[i, 0] * e2[0] + V[i, 1] * e2[1] + V[i, 2] * e2[2]
         height[i] = V[i, 0] * n[0] + V[i, 1] * n[1] + V[i, 2] * n[2]
-    cos = np.empty(nf)
     n_bot = 0
     n_top = 0
-    width = 0
     for f in range(nf):
         cos[f] = N[f, 0] * n[0] + N[f, 1] * n[1] + N[f, 2] * n[2]
         if cos[f] < -VERTICAL_TOL:
+            bottom[n_bot] = f
             n_bot += 1
         elif cos[f] > VERTICAL_TOL:
+            top[n_top] = f
             n_top += 1
-        width = max(width, count[f])
     if n_bot == 0 or n_top == 0:
-        return np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 0, 3)), np.zeros(0, np.int64)
-    bottom = np.empty(n_bot, np.int64)
-    top = np.empty(n_top, np.int64)
-    ib = 0
-    it = 0
-    for f in range(nf):
-        if cos[f] < -VERTICAL_TOL:
-            bottom[ib] = f
-            ib += 1
-        elif cos[f] > VERTICAL_TOL:
-            top[it] = f
-            it += 1
+        return out, k
     # Face polygons in the plane, bottom ones reversed, with their bounding boxes.
-    polys = np.empty((nf, width, 2))
-    box = np.empty((nf, 4))
     for f in range(nf):
         c = count[f]
         rev = cos[f] < -VERTICAL_TOL
         for j in range(c):
             v = idx[start[f] + (c - 1 - j if rev else j)]
-            polys[f, j] = flat[v]
-        box[f, 0], box[f, 1] = polys[f, :c, 0].min(), polys[f, :c, 1].min()
-        box[f, 2], box[f, 3] = polys[f, :c, 0].max(), polys[f, :c, 1].max()
+            polys[f, j, 0], polys[f, j, 1] = flat[v, 0], flat[v, 1]
+        box[f, 0], box[f, 1], box[f, 2], box[f, 3] = np.inf, np.inf, -np.inf, -np.inf
+        for j in range(c):
+            box[f, 0], box[f, 1] = min(box[f, 0], polys[f, j, 0]), min(box[f, 1], polys[f, j, 1])
+            box[f, 2], box[f, 3] = max(box[f, 2], polys[f, j, 0]), max(box[f, 3], polys[f, j, 1])
     n_pairs = 0
-    for fb in bottom:
-        for ft in top:
+    for ib in range(n_bot):
+        for it in range(n_top):
+            fb, ft = bottom[ib], top[it]
             if (box[fb, 0] < box[ft, 2] and box[ft, 0] < box[fb, 2]
                     and box[fb, 1] < box[ft, 3] and box[ft, 1] < box[fb, 3]):
                 n_pairs += 1
-    centers = np.empty((n_pairs, 3))
-    area = np.empty(n_pairs)
-    depth = np.empty(n_pairs)
-    cells = np.empty((n_pairs if keep else 0, 2 * width, 3))
-    cell_count = np.zeros(n_pairs if keep else 0, np.int64)
-    k = 0
-    for fb in bottom:
-        for ft in top:
+    if k + n_pairs > out[2].shape[0] or (keep and out[5].shape[1] < 2 * width):
+        out = _longer(out, k, k + n_pairs, 2 * width, keep)
+    centers, _, area, depth, _, cells, cell_count = out
+    for ib in range(n_bot):
+        for it in range(n_top):
+            fb, ft = bottom[ib], top[it]
             if not (box[fb, 0] < box[ft, 2] and box[ft, 0] < box[fb, 2]
                     and box[fb, 1] < box[ft, 3] and box[ft, 1] < box[fb, 3]):
                 continue
@@ -478,7 +521,7 @@ def _columns(V, idx, start, count, N, nf, n, keep):
             elif n_top == 1:
                 cell, m = polys[fb], count[fb]
             else:
-                cell, m = clip_polygon(polys[fb], count[fb], polys[ft], count[ft])
+                cell, m = clip_polygon(polys[fb], count[fb], polys[ft], count[ft], cur, nxt, dist)
             if m < 3:
                 continue
             a, cx, cy = area_centroid(cell, m)
@@ -506,7 +549,7 @@ def _columns(V, idx, start, count, N, nf, n, keep):
                         cells[k, j, c3] = cell[j, 0] * e1[c3] + cell[j, 1] * e2[c3] + mid * n[c3]
                 cell_count[k] = m
             k += 1
-    return centers[:k], area[:k], depth[:k], cells[:k], cell_count[:k]
+    return out, k
 
 
 @_jit
@@ -556,13 +599,17 @@ def _ground(rV, rF, rC, rN, rO, sliver_tol, keep):
             general = True
     idx, start, count = _flatten(rF, rC)
     if general:
-        up = np.array([0.0, 0.0, 1.0])
-        V, idx, start, count, N, O, onb, n_out = rV, idx, start, count, rN, rO, np.zeros(nf, np.bool_), nf
+        up = (0.0, 0.0, 1.0)
+        work = _work(nv, idx.shape[0], nf, rF.shape[1])
+        piece = _copied(rV, idx, start, count, rN, rO, False, work[0])
+        n_vertices, n_out = nv, nf
         if z_hi > 0.0:
-            V, idx, start, count, N, O, onb, n_out = _cut(rV, idx, start, count, rN, rO, onb, up, 0.0, True)
+            piece, n_vertices, n_out = _cut(piece, nv, nf, up, 0.0, True, work[1], work[2])
             if n_out == 0:
                 return np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros((0, 0, 3)), np.zeros(0, np.int64)
-        return _columns(V, idx, start, count, N, n_out, up, keep)
+        out, k = _columns(piece[0], piece[1], piece[2], piece[3], piece[4], n_vertices, n_out, up, keep, work[4],
+                          _element_room(nf * nf, 2 * rF.shape[1] + 2 if keep else 0), 0)
+        return out[0][:k], out[2][:k], out[3][:k], out[5][:k], out[6][:k]
     centers = np.empty((nf, 3))
     area = np.empty(nf)
     depth = np.empty(nf)

@@ -15,15 +15,15 @@ _jit = nb.njit(cache=True, nogil=True)
 
 
 @_jit
-def clip_polygon(subject, n_sub, clipper, n_clip):
+def clip_polygon(subject, n_sub, clipper, n_clip, cur, nxt, dist):
     """Sutherland-Hodgman: the counter-clockwise convex ``subject`` (first ``n_sub`` rows)
-    cut to the counter-clockwise convex ``clipper``. Returns (points, count)."""
-    cap = n_sub + n_clip
-    cur = np.empty((cap, 2))
-    nxt = np.empty((cap, 2))
-    cur[:n_sub] = subject[:n_sub]
+    cut to the counter-clockwise convex ``clipper``, worked out in the caller's scratch ``cur``
+    and ``nxt`` (n_sub + n_clip, 2) and ``dist`` (n_sub + n_clip,), so that the many small
+    clips of a contact evaluation allocate nothing. Returns (points, count): the scratch array
+    holding the result, and its number of rows."""
+    for i in range(n_sub):
+        cur[i, 0], cur[i, 1] = subject[i, 0], subject[i, 1]
     m = n_sub
-    dist = np.empty(cap)
     for k in range(n_clip):
         if m == 0:
             break
@@ -37,7 +37,7 @@ def clip_polygon(subject, n_sub, clipper, n_clip):
             j = (i + 1) % m
             d0, d1 = dist[i], dist[j]
             if d0 <= 0.0:
-                nxt[out] = cur[i]
+                nxt[out, 0], nxt[out, 1] = cur[i, 0], cur[i, 1]
                 out += 1
             if (d0 < 0.0 and d1 > 0.0) or (d0 > 0.0 and d1 < 0.0):
                 t = d0 / (d0 - d1)
