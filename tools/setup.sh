@@ -89,6 +89,7 @@ kernel_hash="$(hash_of "$root/src/hop_sim/hop_sim/model/overlap.py" "$root/src/h
   "$root/src/hop_sim/hop_sim/model/contact.py" "$root/src/hop_sim/hop_sim/model/attitude.py" \
   "$root/src/hop_sim/hop_sim/sim/dynamics.py" "$root/src/hop_sim/hop_sim/sim/rhs.py" \
   "$root/src/hop_sim/hop_sim/sim/dopri.py" "$root/src/hop_sim/hop_sim/sim/placement.py" \
+  "$root/src/hop_sim/hop_sim/sim/flight.py" "$root/src/hop_sim/hop_sim/sim/flight_events.py" \
   "$root/tools/warm_kernels.py" "$venv/.hop-requirements")"
 if [ "$(cat "$venv/.hop-kernels" 2>/dev/null)" != "$kernel_hash" ]; then
   echo "setup: compiling the contact and dynamics kernels (Numba, once)"
