@@ -2,7 +2,8 @@
 model/polygon.py; the rock field's queries and gap, model/separation.py; the contact wrench,
 model/contact.py; attitude and equations of motion, model/attitude.py, sim/dynamics.py and
 sim/rhs.py; the compiled Dormand-Prince steps, sim/dopri.py; the pivot search of the
-placement, sim/placement.py).
+placement, sim/placement.py; the closed-form flight's pose and its touchdown search,
+sim/flight.py and sim/flight_events.py, which the take-offs below go through on both terrains).
 
 Run by tools/setup.sh when the kernel sources change, so that the first take-off on rocks, in
 the tests or a demo, loads machine code instead of compiling it (about 20 s once). It goes

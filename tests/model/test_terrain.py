@@ -391,3 +391,21 @@ def test_element_cells_are_polygons_of_the_element_area_through_its_centre(fine,
             area, offset = _cell_area_and_offset(cell, outlined.centers[k], outlined.normals[k])
             assert area == pytest.approx(outlined.area[k], rel=1e-9)
             assert offset < 1e-12
+
+
+def test_a_rock_built_on_first_touch_is_its_checked_prototype_scaled_moved_and_cut():
+    # RockTerrain.rock skips the checks of the constructor and of `transformed`: the arrays must
+    # be those of the checked route, bit for bit, for every shape.
+    from hop_sim.model.rockpack import prototypes
+
+    terrain = make_terrain("rocks_3_4cm", seed=2)
+    kinds = {int(kind): int(k) for k, kind in enumerate(terrain.kinds)}
+    assert len(kinds) == len(SHAPES)
+    for k in kinds.values():
+        proto, d = prototypes()[terrain.kinds[k]], terrain.diameters_m[k]
+        checked = ConvexPolyhedron(proto.poly.vertices * d, proto.faces, proto.poly.normals, proto.poly.offsets * d)
+        expected = checked.transformed(terrain.rotations[k], terrain.centers_m[k]).clipped_by_halfspace(
+            np.array([0.0, 0.0, -1.0]), 0.0)
+        rock = terrain.rock(k)
+        for name in ("vertices", "face_index", "face_count", "normals", "offsets"):
+            assert np.array_equal(getattr(rock, name), getattr(expected, name)), (k, name)

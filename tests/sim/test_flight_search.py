@@ -8,10 +8,12 @@ import pytest
 from scipy.optimize import brentq
 from scipy.spatial.transform import Rotation
 
+from hop_sim import config, scenario
 from hop_sim.model.attitude import rotation_matrix
+from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import UniformGravity
 from hop_sim.model.rover import RoverModel
-from hop_sim.model.terrain import FlatTerrain
+from hop_sim.model.terrain import FlatTerrain, make_terrain
 from hop_sim.sim.dynamics import STATE_SIZE
 from hop_sim.sim.flight import FreeFlight
 from hop_sim.sim.flight_events import first_contact
@@ -84,3 +86,55 @@ def test_compiled_vertices_are_the_quaternion_routes_pose():
         assert np.abs(flight.vertices(tau, model.hull_vertices) - expected).max() < 1e-12
         assert math.isclose(flight.point_speed_bound(tau, tau, 0.0), float(np.linalg.norm(state[3:6])),
                             rel_tol=1e-15)
+
+
+class _Uncompiled:
+    """``terrain`` without its compiled arguments: ``first_contact`` searches it in Python."""
+
+    def __init__(self, terrain) -> None:
+        self.terrain = terrain
+        self.is_flat = terrain.is_flat
+
+    def gap(self, vertices):
+        return self.terrain.gap(vertices)
+
+    def top_height_near(self, x_m, y_m, radius_m):
+        return self.terrain.top_height_near(x_m, y_m, radius_m)
+
+
+def test_compiled_search_finds_the_closed_form_touchdown_of_a_level_cube_and_the_python_searchs():
+    # The cube level, not turning, 5 cm up, thrown up at 1 mm/s in 1e-4 m/s^2: its bottom face
+    # (0.1 m below the centre) meets the ground at the root of 0.15 + 0.001 t - 5e-5 t^2 = 0.1.
+    model = RoverModel()
+    y0 = np.zeros(STATE_SIZE)
+    y0[2], y0[3], y0[5], y0[9] = 0.15, 0.002, 0.001, 1.0
+    flight = FreeFlight.start(0.0, y0, model, UniformGravity(g_m_s2=1e-4), None)
+    closed_form = (0.001 + math.sqrt(0.001**2 + 4 * 5e-5 * 0.05)) / (2 * 5e-5)
+    compiled = first_contact(flight, FlatTerrain(), model.hull_vertices, 100.0)
+    assert compiled == pytest.approx(closed_form, abs=1e-12)
+    assert compiled == first_contact(flight, _Uncompiled(FlatTerrain()), model.hull_vertices, 100.0)
+
+
+def test_compiled_search_on_a_rock_field_gives_the_python_searchs_touchdown_bit_for_bit():
+    # Tumbling and nutating flights from 20 seeded spots over the 5-6 cm rocks, each ending on
+    # a rock or the ground (or not within 60 s): both searches evaluate the same gaps.
+    sim = _paper_simulation()
+    terrain = make_terrain("rocks_5_6cm", seed=0)
+    rng = np.random.default_rng(11)
+    found = 0
+    for _ in range(20):
+        y0 = np.zeros(STATE_SIZE)
+        y0[0:3] = (*rng.uniform(-0.8, 0.8, 2), 0.25)
+        y0[3:6] = (*rng.normal(0.0, 0.01, 2), rng.uniform(-0.003, 0.001))
+        y0[6:10] = Rotation.random(random_state=rng).as_quat()
+        y0[10:13] = rng.normal(0.0, 0.3, 3)
+        # After the brake (t_c = 0.05 s): the braked pair's momentum nutates the rover.
+        flight = FreeFlight.start(1.0, y0, sim.model, sim.gravity, BrakeCommand(pair="y").phase(1.0))
+        compiled = first_contact(flight, terrain, sim.model.hull_vertices, 61.0)
+        assert compiled == first_contact(flight, _Uncompiled(terrain), sim.model.hull_vertices, 61.0)
+        found += compiled is not None
+    assert found >= 10
+
+
+def _paper_simulation():
+    return scenario.build(config.load(None, [])).simulation

@@ -160,6 +160,12 @@ class Terrain(Protocol):
         """An upper bound (m) of the terrain height within ``radius_m`` of (x, y), horizontally."""
         ...
 
+    def top_height_arguments(self) -> tuple:
+        """The arguments with which compiled code bounds the terrain height over a box as
+        ``top_height_near`` does (``flight_events.first_contact``): none for flat ground,
+        ``separation.top_over``'s after the box for a rock field."""
+        ...
+
 
 def _wrench_arguments(hull: ConvexPolyhedron, field: tuple, pack: tuple, params: ContactParams) -> tuple:
     return (*hull.arrays, GROUND_SLIVER_TOL, *field, *pack, params.c_l, params.damping_n_s_m3, params.damping_depth_m,
@@ -227,6 +233,10 @@ class FlatTerrain:
     def top_height_near(self, x_m: float, y_m: float, radius_m: float) -> float:
         """Highest terrain point within ``radius_m`` of (x, y), horizontally (m)."""
         return 0.0
+
+    def top_height_arguments(self) -> tuple:
+        """None: the ground's top is at 0 everywhere (``Terrain``)."""
+        return ()
 
 
 class RockTerrain:
@@ -425,10 +435,15 @@ class RockTerrain:
         the highest rock top over the grid cells that the square around that disc touches."""
         return self._top_over(x_m - radius_m, x_m + radius_m, y_m - radius_m, y_m + radius_m)
 
+    def top_height_arguments(self) -> tuple:
+        """``separation.top_over``'s arguments after the box (``Terrain``): the grid and its
+        cells' highest rock tops."""
+        return 0.5 * self.spec.size_m, self._cell, self._cells, self._cell_top
+
     def _top_over(self, x0: float, x1: float, y0: float, y1: float) -> float:
         """The highest rock top (m, at least 0) over the grid cells the box [x0, x1] x [y0, y1]
         touches: an upper bound of the terrain height over it."""
-        return float(top_over(x0, x1, y0, y1, 0.5 * self.spec.size_m, self._cell, self._cells, self._cell_top))
+        return float(top_over(x0, x1, y0, y1, *self.top_height_arguments()))
 
     def rock(self, k: int) -> ConvexPolyhedron:
         """Rock ``k`` cut to its part above the ground (terrain frame).
@@ -438,10 +453,12 @@ class RockTerrain:
         """
         poly = self._rocks.get(k)
         if poly is None:
-            proto = prototypes()[self.kinds[k]]
-            d = self.diameters_m[k]
-            scaled = ConvexPolyhedron(proto.poly.vertices * d, proto.faces, proto.poly.normals, proto.poly.offsets * d)
-            poly = scaled.transformed(self.rotations[k], self.centers_m[k]).clipped_by_halfspace(-_UP, 0.0)
+            # The prototype scaled and moved without the constructor's and ``transformed``'s
+            # checks: it was checked when built, and the rotations are drawn proper (a third of
+            # the cost of a rock; the arrays are the same).
+            placed = prototypes()[self.kinds[k]].poly.scaled(self.diameters_m[k]).moved(self.rotations[k],
+                                                                                        self.centers_m[k])
+            poly = placed.clipped_by_halfspace(-_UP, 0.0)
             self._rocks[k] = poly
         return poly
 

@@ -290,8 +290,13 @@ class FreeFlight:
         form ``R0 exp(tau [w0 + n]x) exp(-tau [n]x)``: a tenth of the cost of the quaternion
         route of ``state`` for one time, and the same solution.
         """
-        return _flight_vertices(float(tau), self._rot0, self._spin, self.nutation_rad_s, self.y0[0:3], self.y0[3:6],
-                                self.gravity_m_s2, np.ascontiguousarray(hull_vertices, dtype=float))
+        return _flight_vertices(float(tau), *self.pose_arguments(), np.ascontiguousarray(hull_vertices, dtype=float))
+
+    def pose_arguments(self) -> tuple[NDArray[np.float64], ...]:
+        """The arguments of ``_flight_vertices`` between ``tau`` and the hull, for compiled code
+        that places the hull (``flight_events.first_contact``): the start attitude matrix, the
+        rates ``w0 + n`` and ``n``, the start position and velocity, and gravity."""
+        return self._rot0, self._spin, self.nutation_rad_s, self.y0[0:3], self.y0[3:6], self.gravity_m_s2
 
     # --- bounds on the motion ----------------------------------------------------------------
     @property

@@ -36,6 +36,12 @@ costs about ``V / clearance`` evaluations per second of it, so after ``MAX_GAP_E
 the search gives up (``FlightGrazes``) and the flight is integrated instead. The integrator has the same
 kind of risk at the scale of its steps (it tests the gap's sign at step ends only).
 
+A ``FreeFlight`` over the ground or a rock field is searched in compiled code
+(``_compiled_search``: the same pieces, gaps and bounds, in the same floating-point operations,
+so the same touchdown bit for bit; 2.3 ms a take-off's confirming flight on the paper study's
+rocks where the Python search took 7.7 ms); a ``PointMassFlight``, or a terrain without the
+compiled arguments, in Python (``_python_search``).
+
 The take-off's confirmations (``hop.py``) are the apex, in closed form
 (``apex_time``), and the clearance, the first upward crossing of
 ``z - rho - top_height_near(x, y, rho)``, bracketed on the flight's sample grid and refined
@@ -51,12 +57,17 @@ from __future__ import annotations
 
 import math
 
+import numba as nb
 import numpy as np
+from numba import types
+from numba.extending import overload
+from numba.typed import Dict
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from hop_sim.model.separation import gap_of, top_over
 from hop_sim.model.terrain import Terrain
-from hop_sim.sim.flight import FLOOR_RADII, FlightUnresolved, FreeFlight, PointMassFlight
+from hop_sim.sim.flight import FLOOR_RADII, FlightUnresolved, FreeFlight, PointMassFlight, _flight_vertices
 
 __all__ = ["CONTACT_TOL_M", "MAX_GAP_EVALUATIONS", "SAMPLE_TOL_M", "FlightGrazes", "FlightStartsInContact",
            "apex_time", "clearance_time", "first_contact", "sample_times"]
@@ -77,6 +88,10 @@ _ULPS = 4.0
 # The part of a piece's expected clear stretch that ``_cut`` splits off (a margin for the
 # gap's departure from its chord).
 _AHEAD = 0.9
+# How the compiled search (``_compiled_search``) ended: no touchdown, a piece whose right end
+# has a negative gap (the touchdown's bracket, or a flight that starts in contact), too many
+# gap evaluations.
+_CLEAR, _BRACKET, _GRAZES = 0, 1, 2
 
 
 class FlightStartsInContact(FlightUnresolved):
@@ -143,6 +158,7 @@ def clearance_time(flight: FreeFlight | PointMassFlight, terrain: Terrain, radiu
     return None
 
 
+@nb.njit(cache=True, nogil=True)
 def _cut(a: float, b: float, g_a: float, g_b: float, trend: float, speed: float, accel: float, tol_m: float) -> float:
     """Where ``first_contact`` splits a piece ``[a, b]`` it could not clear: its middle, or
     nearer ``a`` where the left part is expected to clear, which saves the halvings down to
@@ -156,9 +172,21 @@ def _cut(a: float, b: float, g_a: float, g_b: float, trend: float, speed: float,
     slope = trend if math.isfinite(trend) else (g_b - g_a) / (b - a)
     ahead = 2.0 * (g_a + tol_m) / (speed - slope) if speed > slope else math.inf
     if math.isfinite(accel) and accel > 0.0:
-        ahead = max(ahead, math.sqrt(8.0 * (g_a + tol_m) / accel))
+        ahead = _larger(ahead, math.sqrt(8.0 * (g_a + tol_m) / accel))
     cut = a + _AHEAD * ahead
     return cut if a < cut < mid else mid
+
+
+# Python's max and min of two floats (the first unless the second is strictly beyond it), which
+# the compiled search must follow to give the Python search's pieces bit for bit.
+@nb.njit(cache=True, nogil=True)
+def _larger(x: float, y: float) -> float:
+    return y if y > x else x
+
+
+@nb.njit(cache=True, nogil=True)
+def _smaller(x: float, y: float) -> float:
+    return y if y < x else x
 
 
 class _Search:
@@ -171,18 +199,24 @@ class _Search:
         self.flight, self.terrain, self.hull, self.radius = flight, terrain, hull_vertices, radius_m
         self.horizontal_g = flight.horizontal_accel_bound()
         self.gaps: dict[float, float] = {}
+        self.evaluated = 0
         # The centre of mass' horizontal position at the pieces' ends (each end is shared by two pieces).
         self.spots: dict[float, tuple[float, float]] = {}
 
     def gap(self, tau: float) -> float:
         gaps = self.gaps
         if tau not in gaps:
-            if len(gaps) >= MAX_GAP_EVALUATIONS:
-                t0 = self.flight.t0_s
-                raise FlightGrazes(f"flight from t = {t0:.9g} s: no touchdown or clearance decided in "
-                                   f"{MAX_GAP_EVALUATIONS} gap evaluations, by t = {t0 + tau:.9g} s")
+            if self.evaluated >= MAX_GAP_EVALUATIONS:
+                raise self.grazes(tau)
             gaps[tau] = float(self.terrain.gap(self.flight.vertices(tau, self.hull)))
+            self.evaluated += 1
         return gaps[tau]
+
+    def grazes(self, tau: float) -> FlightGrazes:
+        """The error of a search that would need the gap at ``tau`` after its last allowed one."""
+        t0 = self.flight.t0_s
+        return FlightGrazes(f"flight from t = {t0:.9g} s: no touchdown or clearance decided in "
+                            f"{MAX_GAP_EVALUATIONS} gap evaluations, by t = {t0 + tau:.9g} s")
 
     def _spot(self, tau: float) -> tuple[float, float]:
         xy = self.spots.get(tau)
@@ -207,12 +241,128 @@ class _Search:
         return self.flight.highest_com_height(a, b) - self.radius > self._top_near(a, b)
 
 
+def top_height_of(arguments, x0, x1, y0, y1):
+    """The terrain's bound of its height over the box [x0, x1] x [y0, y1] (m), given its
+    ``top_height_arguments``: on flat ground (none) 0, on a rock field ``separation.top_over``.
+    Compiled code calls it; Python calls the terrain's ``top_height_near``."""
+    return 0.0 if len(arguments) == 0 else top_over(x0, x1, y0, y1, *arguments)
+
+
+@overload(top_height_of, jit_options={"cache": True, "nogil": True})
+def _top_height_of(arguments, x0, x1, y0, y1):
+    if len(arguments) == 0:
+        return lambda arguments, x0, x1, y0, y1: 0.0
+    return lambda arguments, x0, x1, y0, y1: top_over(x0, x1, y0, y1, *arguments)
+
+
+@nb.njit(cache=True, nogil=True)
+def _com_height(p, tau):
+    return p[2] + p[5] * tau + 0.5 * p[8] * tau * tau
+
+
+@nb.njit(cache=True, nogil=True)
+def _speed(p, tau):
+    vx, vy, vz = p[3] + p[6] * tau, p[4] + p[7] * tau, p[5] + p[8] * tau
+    return math.sqrt(vx * vx + vy * vy + vz * vz)
+
+
+@nb.njit(cache=True, nogil=True)
+def _top_near(p, a, b, radius, horizontal_g, top_arguments):
+    """``_Search._top_near`` of a ``FreeFlight`` whose centre of mass follows the parabola ``p``
+    (start position, velocity and gravity: 9 floats)."""
+    xa, ya = p[0] + p[3] * a + 0.5 * p[6] * a * a, p[1] + p[4] * a + 0.5 * p[7] * a * a
+    xb, yb = p[0] + p[3] * b + 0.5 * p[6] * b * b, p[1] + p[4] * b + 0.5 * p[7] * b * b
+    reach = radius + 0.5 * math.hypot(xb - xa, yb - ya) + horizontal_g * (b - a) ** 2 / 8.0
+    x, y = 0.5 * (xa + xb), 0.5 * (ya + yb)
+    return top_height_of(top_arguments, x - reach, x + reach, y - reach, y + reach)
+
+
+@nb.njit(cache=True, nogil=True)
+def _extreme_height(p, a, b, lowest):
+    """``FreeFlight.lowest_com_height`` (``lowest``) or ``highest_com_height`` over [a, b]."""
+    z_a, z_b = _com_height(p, a), _com_height(p, b)
+    vz, gz = p[5], p[8]
+    if lowest:
+        z = _smaller(z_a, z_b)
+        if gz > 0.0 and a < -vz / gz < b:
+            z = _smaller(z, _com_height(p, -vz / gz))
+    else:
+        z = _larger(z_a, z_b)
+        if gz < 0.0 and a < -vz / gz < b:
+            z = _larger(z, _com_height(p, -vz / gz))
+    return z
+
+
+@nb.njit(cache=True, nogil=True)
+def _gap_at(tau, gaps, limit, pose, hull, gap_arguments):
+    """The gap at ``tau``, kept in ``gaps``; NaN once ``limit`` gaps have been evaluated."""
+    if tau in gaps:
+        return gaps[tau]
+    if len(gaps) >= limit:
+        return math.nan
+    rot0, spin, nutation, r0, v0, g = pose
+    value = gap_of(_flight_vertices(tau, rot0, spin, nutation, r0, v0, g, hull), gap_arguments)
+    gaps[tau] = value
+    return value
+
+
+@nb.njit(cache=True, nogil=True)
+def _compiled_search(tau_end, p, pose, hull, radius, body_rate, horizontal_g, accel, tol_m, limit, gap_arguments,
+                     top_arguments):
+    """``first_contact``'s search of a ``FreeFlight`` (parabola ``p``, ``pose_arguments``) over
+    a terrain given by its ``gap_sign_arguments`` and ``top_height_arguments``, in compiled
+    code, step for step the Python one's (``_Search``): how it ended (``_CLEAR``, ``_BRACKET``,
+    ``_GRAZES``), the piece ``(a, b)`` and the gaps at its ends where it brackets (for
+    ``_GRAZES``, ``a`` is where the next gap was asked), and how many gaps it evaluated."""
+    gaps = Dict.empty(key_type=types.float64, value_type=types.float64)
+    pieces = [(0.0, tau_end)]
+    trend = math.inf
+    while len(pieces) > 0:
+        a, b = pieces.pop()
+        if _extreme_height(p, a, b, True) - radius > _top_near(p, a, b, radius, horizontal_g, top_arguments):
+            trend = math.inf
+            continue
+        gap_a = _gap_at(a, gaps, limit, pose, hull, gap_arguments)
+        if math.isnan(gap_a) and a not in gaps:
+            return _GRAZES, a, b, 0.0, 0.0, len(gaps)
+        g_b = _gap_at(b, gaps, limit, pose, hull, gap_arguments)
+        if math.isnan(g_b) and b not in gaps:
+            return _GRAZES, b, b, 0.0, 0.0, len(gaps)
+        # A flight starts where a contact ends, at a gap of zero up to the event's rounding.
+        g_a = _larger(gap_a, 0.0)
+        width = b - a
+        speed = _larger(_speed(p, a), _speed(p, b)) + body_rate * radius
+        sag = accel * width * width / 8.0 if math.isfinite(accel) else math.inf
+        unseen = _smaller(0.5 * speed * width, sag)
+        top = _larger(abs(b), 1.0)
+        indivisible = width <= _ULPS * (np.nextafter(top, math.inf) - top)
+        if g_b >= 0.0:
+            lowest = _larger(0.5 * (g_a + g_b - speed * width), _smaller(g_a, g_b) - sag)
+            if lowest > -tol_m or indivisible:
+                trend = (g_b - g_a) / width
+                continue
+        elif unseen <= tol_m or indivisible:
+            return _BRACKET, a, b, gap_a, g_b, len(gaps)
+        if _extreme_height(p, a, b, False) - radius > _top_near(p, a, b, radius, horizontal_g, top_arguments):
+            cut = 0.5 * (a + b)
+        else:
+            cut = _cut(a, b, g_a, g_b, trend, _speed(p, a) + body_rate * radius, accel, tol_m)
+        pieces.append((cut, b))
+        pieces.append((a, cut))
+    return _CLEAR, 0.0, 0.0, 0.0, 0.0, len(gaps)
+
+
 def first_contact(flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_vertices: NDArray[np.float64], t_end: float,
                   tol_m: float = CONTACT_TOL_M) -> float | None:
     """The first time in ``(t0, t_end]`` the terrain's gap of the flying hull turns negative
     (the module docstring gives the rule and its guarantee), or ``None``. ``terrain`` answers
     ``gap``, ``top_height_near`` and ``is_flat`` (``terrain.Terrain``); ``hull_vertices`` (N, 3) are
     the rover's, about its centre of mass in body axes.
+
+    A ``FreeFlight`` over a terrain that gives its compiled arguments (``gap_sign_arguments``,
+    ``top_height_arguments``) is searched in compiled code (``_compiled_search``, the same
+    pieces and gaps); the touchdown's root is then found by ``brentq`` from Python, as by the
+    Python search.
 
     Raises ``FlightStartsInContact`` when the gap is negative at the start and no positive gap
     is found before it turns down again: the segment is not a flight; ``FlightGrazes`` after
@@ -227,9 +377,44 @@ def first_contact(flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_v
     # functions; for other terrains the curvature bound does not hold.
     accel = flight.point_accel_bound(radius) if terrain.is_flat else math.inf
     search = _Search(flight, terrain, hull_vertices, radius)
-    gap = search.gap
     if tau_end <= 0.0:
         return None
+    if isinstance(flight, FreeFlight) and hasattr(terrain, "top_height_arguments"):
+        hull = np.ascontiguousarray(hull_vertices, dtype=float)
+        parabola = np.concatenate([flight.y0[0:6], flight.gravity_m_s2]).astype(float)
+        status, a, b, g_a, g_b, evaluated = _compiled_search(
+            float(tau_end), parabola, flight.pose_arguments(), hull, radius, flight.body_rate_rad_s,
+            search.horizontal_g, float(accel), float(tol_m), MAX_GAP_EVALUATIONS, terrain.gap_sign_arguments(hull),
+            terrain.top_height_arguments())
+        if status == _GRAZES:
+            raise search.grazes(a)
+        # The bracket's ends are the only gaps brentq asks for again: no other evaluated time lies
+        # inside a piece the search did not split.
+        search.gaps, search.evaluated = {a: g_a, b: g_b}, evaluated
+        found = None if status == _CLEAR else (a, b)
+    else:
+        found = _python_search(search, tau_end, accel, tol_m)
+    if found is not None:
+        a, b = found
+        gap = search.gap
+        if gap(a) <= 0.0:
+            raise FlightStartsInContact(
+                f"flight from t = {flight.t0_s:.9g} s: gap {gap(a):.3g} m at t = {flight.t0_s + a:.9g} s "
+                f"and {gap(b):.3g} m at t = {flight.t0_s + b:.9g} s, no positive gap before")
+        return flight.t0_s + brentq(gap, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+    if isinstance(flight, PointMassFlight) and not flight.bound:
+        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: the centre of mass escapes, no touchdown "
+                               f"by t = {flight.t0_s + tau_end:.9g} s")
+    if tau_end < tau_asked:
+        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: no touchdown found before the centre of mass "
+                               f"sank {FLOOR_RADII:g} hull radii below z = 0, at t = {flight.t0_s + tau_end:.9g} s")
+    return None
+
+
+def _python_search(search: _Search, tau_end: float, accel: float, tol_m: float) -> tuple[float, float] | None:
+    """``first_contact``'s search in Python, for any flight and terrain: the first piece that
+    brackets the touchdown or shows the flight starting in contact, or ``None``."""
+    flight, radius, gap = search.flight, search.radius, search.gap
     # Pieces still to examine, the leftmost last; everything left of the piece on top is clear.
     pieces = [(0.0, tau_end)]
     trend = math.inf
@@ -252,20 +437,10 @@ def first_contact(flight: FreeFlight | PointMassFlight, terrain: Terrain, hull_v
                 trend = (g_b - g_a) / width
                 continue
         elif unseen <= tol_m or indivisible:
-            if gap(a) <= 0.0:
-                raise FlightStartsInContact(
-                    f"flight from t = {flight.t0_s:.9g} s: gap {gap(a):.3g} m at t = {flight.t0_s + a:.9g} s "
-                    f"and {g_b:.3g} m at t = {flight.t0_s + b:.9g} s, no positive gap before")
-            return flight.t0_s + brentq(gap, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps)
+            return a, b
         # Halved where the hull may leave the terrain's reach within the piece: parts of the
         # halves may then be cleared whole (out_of_reach), which cutting near `a` would lose.
         cut = (0.5 * (a + b) if search.may_leave_reach(a, b)
                else _cut(a, b, g_a, g_b, trend, flight.point_speed_bound(a, a, radius), accel, tol_m))
         pieces += [(cut, b), (a, cut)]
-    if isinstance(flight, PointMassFlight) and not flight.bound:
-        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: the centre of mass escapes, no touchdown "
-                               f"by t = {flight.t0_s + tau_end:.9g} s")
-    if tau_end < tau_asked:
-        raise FlightUnresolved(f"flight from t = {flight.t0_s:.9g} s: no touchdown found before the centre of mass "
-                               f"sank {FLOOR_RADII:g} hull radii below z = 0, at t = {flight.t0_s + tau_end:.9g} s")
     return None

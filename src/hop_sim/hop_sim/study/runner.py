@@ -2,7 +2,7 @@
 progress bar, and ``run_study``, which stores each run's row as it arrives (``store``).
 
 Execution: a ``distributed.LocalCluster`` of worker processes on 127.0.0.1 (one thread each,
-no dashboard), or an existing Dask scheduler by address; the workers there must import
+no dashboard, forked from a server process that has imported what a task needs), or an existing Dask scheduler by address; the workers there must import
 ``hop_sim`` (the same environment), which ``check_workers`` asks of each before the first run.
 A task is one ``tasks.execute_task`` call on the runs of one ``Run.task``.
 
@@ -100,6 +100,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A ``distributed.Client``: on ``scheduler`` (an address such as tcp://127.0.0.1:8786), or on
     a LocalCluster of ``workers`` processes (default: one per core) that listens on 127.0.0.1
     only, without a dashboard, and is shut down on leaving."""
+    import dask
     from distributed import Client, LocalCluster
     from distributed.utils import silence_logging_cmgr
 
@@ -118,10 +119,27 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     # The scheduler serves its health and metrics routes over HTTP even without a dashboard, by
     # default on port 8787: on 127.0.0.1 and a free port instead, so that two studies never clash.
-    with LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                      host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
-                      scheduler_kwargs=LOOPBACK_HTTP) as cluster, Client(cluster) as client:
-        yield client
+    with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
+        _preload_forkserver()
+        with LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
+                          host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                          scheduler_kwargs=LOOPBACK_HTTP) as cluster, Client(cluster) as client:
+            yield client
+
+
+def _preload_forkserver() -> None:
+    """Have the local workers forked from a server process that imported ``tasks`` (and with
+    it hop_sim, numpy, scipy, numba) and ``distributed`` once, instead of each worker importing
+    them after it is spawned: two workers importing at once on two cores took 3-4 s of a study,
+    cluster start and shutdown 3.5 s more; forked, the three take about 3 s (the server's
+    imports). The server is the process's one ``forkserver``: a later study, or an ensemble
+    (``ensemble.py``), reuses it with the modules it was started with."""
+    import multiprocessing
+
+    from distributed.utils import get_mp_context
+
+    get_mp_context()  # Dask sets its own list once, on first use: ours replaces it.
+    multiprocessing.get_context("forkserver").set_forkserver_preload(["distributed", tasks.__name__])
 
 
 def _ready() -> bool:
