@@ -141,12 +141,7 @@ def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
     methods = list(dict.fromkeys(run.control["method"] for run in runs))
     settle_s = 0.0
     try:
-        built = _scenario(cfg)
-        t0 = time.perf_counter()
-        state = _start(built)
-        settle_s = time.perf_counter() - t0
-        sim = built.simulation
-        settings = _settings(cfg, control, sim, state)
+        sim, state, settings, settle_s = _control_start(cfg, control)
         pair, sign, heading = strategy.direction(control["heading_rad"], state)
         flat = _flat_calibration(cfg, pair, sign, settings) if "flat" in methods else None
         trial, outcomes = strategy.play(sim, state, control["heading_rad"], targets, methods, settings, flat)
@@ -168,12 +163,19 @@ TRAVERSE_PLANNERS = {"paper": ("paper", "touchdown"), "shooting": ("shooting", "
                      "model": ("model", "touchdown"), "model_rest": ("model", "rest")}
 
 
-def _settings(cfg: dict[str, Any], control: dict[str, Any], sim, state) -> Settings:
-    """The controller's settings of a control run, eq. 31's g defaulting to |gravity| at the start."""
+def _control_start(cfg: dict[str, Any], control: dict[str, Any]):
+    """A control run's simulation, its settled start state, the controller's settings (eq. 31's
+    g defaulting to |gravity| at the start) and the wall time the start took to settle."""
+    built = _scenario(cfg)
+    t0 = time.perf_counter()
+    state = _start(built)
+    settle_s = time.perf_counter() - t0
+    sim = built.simulation
     g = control["g_m_s2"] or float(np.linalg.norm(sim.gravity.acceleration(state[0:3])))
-    return Settings(g_m_s2=g, omega_f0_rad_s=abs(cfg["brake.omega_f0_rad_s"]), t_c_s=cfg["brake.t_c_s"],
-                    beta_trial_rad_s2=control["beta_trial_rad_s2"], beta_max_rad_s2=control["beta_max_rad_s2"],
-                    follow=control["follow"])
+    settings = Settings(g_m_s2=g, omega_f0_rad_s=abs(cfg["brake.omega_f0_rad_s"]), t_c_s=cfg["brake.t_c_s"],
+                        beta_trial_rad_s2=control["beta_trial_rad_s2"], beta_max_rad_s2=control["beta_max_rad_s2"],
+                        follow=control["follow"])
+    return sim, state, settings, settle_s
 
 
 def execute_traverse(run: Run) -> dict[str, Any]:
@@ -186,12 +188,7 @@ def execute_traverse(run: Run) -> dict[str, Any]:
     cfg, control = run.config, run.control
     settle_s = 0.0
     try:
-        built = _scenario(cfg)
-        t0 = time.perf_counter()
-        state = _start(built)
-        settle_s = time.perf_counter() - t0
-        sim = built.simulation
-        settings = _settings(cfg, control, sim, state)
+        sim, state, settings, settle_s = _control_start(cfg, control)
         heading, target = control["heading_rad"], control["target_m"]
         goal = (float(state[0]) + target * math.cos(heading), float(state[1]) + target * math.sin(heading))
         method, aim = TRAVERSE_PLANNERS[control["method"]]
