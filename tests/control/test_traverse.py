@@ -96,3 +96,18 @@ def test_on_the_simulation_the_model_planner_reaches_a_goal_on_flat_ground():
                              10, "model", "touchdown", settings)
     assert done.success, done.reason
     assert done.final_distance_m <= 0.5 and done.legs[0].trial
+
+
+def test_the_model_corrects_itself_by_the_calibrating_hop_made_as_it_was_made():
+    # From this flat-ground start towards (1.99, 1.45) m the fifth hop, a trial, tips the cube
+    # from body -x up onto its top (-z up): the next hop brakes the x pair, whose axis was
+    # vertical before the trial. The model's correction repeats the trial with the trial's own
+    # pair (y); repeated with the x pair from there it barely moved (v_h 1.4e-5 m/s), the
+    # correction came out ~2,000x and every predicted hop flew off ("lands nowhere").
+    sc = scenario.build(config.load(overrides=["start.x_m=0.1566161051102246", "start.y_m=0.6446413931084403"]))
+    settings = Settings(follow="rest")
+    sim = sc.simulation
+    done = strategy.traverse(sim, sim.gravity, sc.start_state(), strategy.simulated_hop(sim, settings),
+                             (1.9876430340186277, 1.4492160544123251), 0.5, 10, "model", "touchdown", settings)
+    assert done.success, done.reason
+    assert [leg.trial for leg in done.legs][:5] == [True, False, True, False, True]

@@ -98,7 +98,7 @@ class ControllerNode(Node):
         self.stopping = threading.Event()
         group = ReentrantCallbackGroup()
         self.calibration: Calibration | None = None
-        self._trial_state = None           # where the model planner's own trial starts
+        self._trial: strategy.TrialStart | None = None   # the hop the model planner's correction repeats
         self._serve_lock = threading.Lock()
         # The rover's pose comes from the simulation standard's GetEntityState: the state at the
         # instant asked, not the last sample a subscription happened to have.
@@ -195,8 +195,7 @@ class ControllerNode(Node):
             x, y, quaternion = self._pose()
             pair, sign, heading = choose_direction_for(request.heading, quaternion)
             if strategy.needs_trial(self.calibration, x, y, self.settings):
-                if method == "model":
-                    self._trial_state = self._state()
+                self._trial = strategy.TrialStart(self._state(), pair, sign)
                 trial = self._hop(pair, sign, self.settings.beta_trial_rad_s2)
                 t = trial.takeoff
                 self.calibration = calibrate(t.v_h, self.settings.beta_trial_rad_s2, t.theta_h,
@@ -209,10 +208,10 @@ class ControllerNode(Node):
             if method == "model":
                 state = self._state()
                 predict = strategy.model_predictor(self.model.simulation, state, pair, sign, self.settings,
-                                                   self.calibration, trial_state=self._trial_state)
+                                                   self.calibration, trial=self._trial)
                 if aim == "rest":
                     rest_of = strategy.rest_predictor(self.model.simulation, state, pair, sign, self.settings,
-                                                      self.calibration, trial_state=self._trial_state)
+                                                      self.calibration, trial=self._trial)
                     plan, rest = strategy.plan_rest(request.target_distance, self.calibration, predict, rest_of,
                                                     self.settings)
                     response.predicted_rest_distance = rest.median_m
@@ -281,8 +280,8 @@ class ControllerNode(Node):
                 self.model.simulation, self.gravity, state, lambda _state, pair, sign, beta: self._landed(pair, sign, beta),
                 (goal.x, goal.y), goal.tolerance, budget, method, aim, self.settings, on_leg=on_leg,
                 stopping=lambda: self.stopping.is_set() or goal_handle.is_cancel_requested,
-                calibration=self.calibration, calibrated_from=self._trial_state)
-            self.calibration, self._trial_state = ended.calibration, ended.calibrated_from
+                calibration=self.calibration, calibrated_from=self._trial)
+            self.calibration, self._trial = ended.calibration, ended.calibrated_from
             rest = self._entity().pose.position
             result.success, result.reason = ended.success, ended.reason
             result.hops, result.trial_hops = len(ended.legs), ended.trial_hops

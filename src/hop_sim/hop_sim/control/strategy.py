@@ -112,6 +112,17 @@ class Outcome:
     rest: RestPrediction | None = None
 
 
+@dataclass(frozen=True, eq=False)
+class TrialStart:
+    """How the hop behind a calibration was made: the rover's state before it and the wheel
+    pair and sign it braked. A model corrects itself by making that hop again: the same pair
+    from a rover resting on another face would hop another way, or not at all."""
+
+    state: np.ndarray
+    pair: str
+    sign: float
+
+
 def run_hop(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, beta: float, settings: Settings,
             follow: str) -> Hop:
     """One hop from ``state`` at ``beta``, the brake starting at t = 0."""
@@ -174,18 +185,19 @@ def plan(method: str, target_m: float, calibration: Calibration, gravity: Gravit
 
 
 def model_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
-                    calibration: Calibration, hop_at=None, trial_state: np.ndarray | None = None):
+                    calibration: Calibration, hop_at=None, trial: TrialStart | None = None):
     """``predict(beta) -> planner.Prediction | None`` for ``plan_hop_model``: the model's hop
     (``sim`` from ``state``, followed to its first touchdown) at ``beta`` times the trial's
     correction, the measured trial's k over the model's own trial's (``calibration`` is the
-    measured one; the model's trial starts from ``trial_state``, by default ``state``).
-    ``hop_at(beta, follow)``, when given, runs (and may cache) the model's hops from ``state``."""
+    measured one; the model's trial is ``trial`` made again, by default from ``state`` with
+    ``pair`` and ``sign``). ``hop_at(beta, follow)``, when given, runs (and may cache) the
+    model's hops from ``state``."""
     def run(beta: float, follow: str) -> Hop:
         return hop_at(beta, follow) if hop_at is not None else run_hop(sim, state, pair, sign, beta, settings, follow)
 
     beta_trial = calibration.beta_trial_rad_s2
-    model_trial = _calibration(run(beta_trial, "takeoff") if trial_state is None else
-                               run_hop(sim, trial_state, pair, sign, beta_trial, settings, "takeoff"))
+    model_trial = _calibration(run(beta_trial, "takeoff") if trial is None else
+                               run_hop(sim, trial.state, trial.pair, trial.sign, beta_trial, settings, "takeoff"))
     ratio = calibration.k_m_s / model_trial.k_m_s
 
     def predict(beta: float) -> planner.Prediction | None:
@@ -278,17 +290,17 @@ class RestPrediction:
 
 def rest_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
                    calibration: Calibration, uncertainty: RestUncertainty = RestUncertainty(),
-                   trial_state: np.ndarray | None = None):
+                   trial: TrialStart | None = None):
     """``predict(beta) -> RestPrediction``: the ensemble of ``uncertainty`` around ``sim``, each
-    member corrected by the trial (``calibration``, measured; the members' own trials start
-    from ``trial_state``, by default ``state``) and followed from ``state`` to rest."""
+    member corrected by the trial (``calibration``, measured; each member makes ``trial`` again,
+    by default from ``state`` with ``pair`` and ``sign``) and followed from ``state`` to rest."""
     members = member_simulations(sim, uncertainty)
     beta_trial = calibration.beta_trial_rad_s2
-    start = state if trial_state is None else trial_state
+    again = trial or TrialStart(state, pair, sign)
     ratios = []
     for member in members:
         try:
-            own = _calibration(run_hop(member, start, pair, sign, beta_trial, settings, "takeoff"))
+            own = _calibration(run_hop(member, again.state, again.pair, again.sign, beta_trial, settings, "takeoff"))
             ratios.append(calibration.k_m_s / own.k_m_s)
         except PlanError:
             ratios.append(math.nan)     # a member whose trial does not take off is no model of this rover
@@ -444,8 +456,8 @@ class Leg:
 @dataclass(frozen=True)
 class Traverse:
     """How a traverse ended: at the goal (``success``) or why not, its hops, where the rover
-    rests, and the calibration it ended with (``calibrated_from``: the state its hop started
-    from), for the next traverse to start with."""
+    rests, and the calibration it ended with (``calibrated_from``: how its hop was made), for
+    the next traverse to start with."""
 
     success: bool
     reason: str
@@ -453,7 +465,7 @@ class Traverse:
     final_xy: tuple[float, float]
     final_distance_m: float
     calibration: Calibration | None = None
-    calibrated_from: np.ndarray | None = None
+    calibrated_from: TrialStart | None = None
 
     @property
     def trial_hops(self) -> int:
@@ -477,7 +489,7 @@ def check_goal(x_m: float, y_m: float, tolerance_m: float, max_hops: int, from_x
 def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop, goal_xy, tolerance_m: float,
              max_hops: int, method: str, aim: str, settings: Settings,
              uncertainty: RestUncertainty = RestUncertainty(), on_leg=None, stopping=None,
-             calibration: Calibration | None = None, calibrated_from: np.ndarray | None = None) -> Traverse:
+             calibration: Calibration | None = None, calibrated_from: TrialStart | None = None) -> Traverse:
     """Hop from ``state`` (the rover at rest) towards ``goal_xy`` until it rests within
     ``tolerance_m`` of it or ``max_hops`` hops (trials included) are spent.
 
@@ -519,10 +531,10 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
             if trial:
                 beta, aimed = settings.beta_trial_rad_s2, math.nan
             elif method == "model":
-                touchdown = model_predictor(model, state, pair, sign, settings, calibration, trial_state=calibrated_from)
+                touchdown = model_predictor(model, state, pair, sign, settings, calibration, trial=calibrated_from)
                 if aim == "rest":
                     rest_of = rest_predictor(model, state, pair, sign, settings, calibration, uncertainty,
-                                             trial_state=calibrated_from)
+                                             trial=calibrated_from)
                     beta, aimed = plan_rest(distance, calibration, touchdown, rest_of, settings)[0].beta_rad_s2, distance
                 else:
                     beta, aimed = plan_model(distance, calibration, touchdown, settings).beta_rad_s2, distance
@@ -540,7 +552,7 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
         state = np.asarray(landed.rest_state, dtype=float)
         try:
             calibration = calibrate(landed.v_h_m_s, beta, landed.theta_h_rad, *landed.takeoff_m)
-            calibrated_from = start
+            calibrated_from = TrialStart(start, pair, sign)
         except PlanError as exc:
             legs.append(Leg(trial, beta, aimed, (float(state[0]), float(state[1])), math.nan))
             return ended(False, f"hop {len(legs)}: {exc}")
