@@ -38,9 +38,9 @@ Parameters: ``hop_sim.control.settings.CONTROLLER_DEFAULTS`` (``beta_trial_rad_s
 ``beta_max_rad_s2`` 1000, ``omega_f0_rad_s`` 5000 rpm, ``t_c_s`` 0.05, ``g_m_s2`` 1e-4,
 ``calibration_radius_m`` 1.0, ``hop_timeout_s`` (wall time allowed per commanded hop) 120,
 ``method`` "paper", ``hop_to_max_hops`` 10, ``hop_to_range_m`` 50), and the gravity model for
-``"shooting"``, named and validated as the simulator's configuration keys (``hop_sim.config``): ``gravity.model`` ("uniform": ``g_m_s2``
-along -z; or "point_mass"), ``gravity.body`` ("none", or a preset of
-``hop_sim.model.gravity.BODIES``), ``gravity.gm_m3_s2``, ``gravity.radius_m``,
+``"shooting"``, named and validated as the simulator's configuration keys (``hop_sim.config``):
+``gravity.model`` ("uniform": ``g_m_s2`` along -z; or "point_mass"), ``gravity.body`` ("none",
+or a preset of ``hop_sim.model.gravity.BODIES``), ``gravity.gm_m3_s2``, ``gravity.radius_m``,
 ``gravity.spin_period_s`` and ``gravity.latitude_deg`` (90). Give the controller the
 simulator's gravity for the shooting planner to aim in the simulated field, and the simulator's
 parameter file as ``model_config`` for the model planner to predict the simulated hop.
