@@ -22,7 +22,7 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "numba": "pyt
                "trimesh": "python3-trimesh-pip"}
 #: Python imports rosdep has no key for -> the PyPI name a package.xml comment must give.
 PYPI_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "zstandard": "zstandard", "lz4": "lz4",
-             "distributed": "distributed", "foxglove": "foxglove-sdk"}
+             "distributed": "distributed", "dask": "dask", "foxglove": "foxglove-sdk"}
 #: Declared without being imported, and why.
 NOT_IMPORTED = {("hop_sim", "std_msgs"): "the recorder reads std_msgs/Header.msg from its share/"}
 

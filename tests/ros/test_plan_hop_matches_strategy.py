@@ -3,10 +3,11 @@ in-process strategy (``hop_sim.control.strategy``, what the studies run) compute
 start: the node is a thin shell over the studies' code.
 
 The node's trial hop goes through the simulator's action, which follows it to rest; the node
-then plans from where the trial settled. The in-process side reproduces that: the trial from
-``start_state()`` (followed to take-off, as ``strategy.trial`` does for the studies), the same
-hop followed to rest for the settled (x, y) that shooting flies from, and ``strategy.plan``
-with the controller's default ``Settings``.
+then plans from where the trial settled, along the direction the rover can hop from there. The
+in-process side reproduces that: the trial from ``start_state()`` (followed to take-off, as
+``strategy.trial`` does for the studies), the same hop followed to rest for the settled state
+that shooting flies from and its direction, and ``strategy.plan`` with the controller's default
+``Settings``.
 """
 
 import json
@@ -62,6 +63,10 @@ def _in_process(overrides: dict, controller: dict, target_m: float):
     # 1.6e-12 relative), which is the node's trial against the study's.
     assert to_rest.takeoff.v_h_m_s == pytest.approx(trial.result.takeoff.v_h_m_s, rel=REL)
     settled_xy = to_rest.settled.position_m[:2]
+    # The real hop leaves from where the trial came to rest, along the hop direction that the
+    # rover, on whichever face the trial left it, can take nearest the request (the node chooses
+    # again there).
+    _pair, _sign, heading = strategy.direction(0.0, to_rest.final_state)
     shooting = strategy.plan("shooting", target_m, cal, sim.gravity, settings, heading, settled_xy)
     paper = strategy.plan("paper", target_m, cal, sim.gravity, settings, heading, settled_xy)
     return cal, heading, shooting, paper

@@ -388,6 +388,6 @@ def test_a_scheduler_lost_mid_run_loses_the_runs_not_stored_with_one_line_and_no
     first = summary["lost_runs"][0]
     assert err.splitlines()[-1] == (
         f"hop: study gone: {summary['lost']} runs lost, no row stored: run {first['id']} (part flat, index "
-        f"{first['index']}): cancelled: the connection to the scheduler was lost (and {summary['lost'] - 1} more, "
+        f"{first['index']}): the connection to the scheduler was lost (and {summary['lost'] - 1} more, "
         "the same); the same command runs them again")
     assert "Traceback" not in err and "distributed" not in err, err

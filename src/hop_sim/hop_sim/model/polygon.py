@@ -7,7 +7,6 @@ where it says so. Cached next to this file as ``overlap``'s kernels are.
 from __future__ import annotations
 
 import numba as nb
-import numpy as np
 
 __all__ = ["area_centroid", "clip_polygon"]
 

@@ -183,13 +183,17 @@ def check_workers(client, scheduler: str) -> None:
 def lost_reason(exc: BaseException) -> str:
     """Why a task's future gave no rows: ``exc``, what ``Future.result`` raised, in a phrase."""
     from distributed import KilledWorker
+    from distributed.comm.core import CommClosedError
 
     if isinstance(exc, KilledWorker):
         return (f"its worker died each of the {exc.allowed_failures + 1} times it ran "
                 f"(Dask's distributed.scheduler.allowed-failures = {exc.allowed_failures})")
+    # A scheduler that goes away cancels the futures it held; one whose result was being
+    # fetched at that moment fails on the closed connection instead. Either way it is lost so.
+    if isinstance(exc, CommClosedError) or (isinstance(exc, concurrent.futures.CancelledError)
+                                            and getattr(exc, "reason", None) == "scheduler-connection-lost"):
+        return "the connection to the scheduler was lost"
     if isinstance(exc, concurrent.futures.CancelledError):
-        if getattr(exc, "reason", None) == "scheduler-connection-lost":
-            return "cancelled: the connection to the scheduler was lost"
         return "cancelled on the scheduler"
     return f"{type(exc).__name__}: {_first_line(exc)}" if _first_line(exc) else type(exc).__name__
 
