@@ -144,7 +144,12 @@ def test_a_foxglove_client_sees_the_rover_hop(start_view, ros_env, processes, py
             xs = [m.pose.position.x for topic, _t, m in messages if topic == "/rover/state"]
             return len(xs) > 1 and abs(xs[-1] - xs[0]) > 0.01
 
-        messages = client.receive(moved, 120.0)
+        def moved_on_the_clock(messages) -> bool:
+            # States are logged at the latest /clock the view has read (0 before the first); the
+            # first states of a hop can come in before any /clock does, so wait for both.
+            return moved(messages) and any(t > 0 for topic, t, _m in messages if topic == "/rover/state")
+
+        messages = client.receive(moved_on_the_clock, 120.0)
     finally:
         client.close()
     states = [(t, m) for topic, t, m in messages if topic == "/rover/state"]
