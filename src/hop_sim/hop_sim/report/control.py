@@ -89,15 +89,20 @@ def _pct(x: float) -> str:
     return "n/a" if not math.isfinite(x) else f"{100 * x:.1f}"
 
 
+def _cells(rows, methods, groups):
+    """(terrain group, method, its rows) for every group, then "all", and method with rows."""
+    for g in groups + ["all"]:
+        for m in methods:
+            sel = [r for r in rows if r["method"] == m and (g == "all" or group_label(r) == g)]
+            if sel:
+                yield g, m, sel
+
+
 def _stats_table(rows, key: str, methods, groups) -> tuple[list[str], dict]:
     lines = ["| terrain | method | runs ok | median abs error (%) | IQR of abs error (%) | 95th pct abs error (%) "
              "| max abs (%) | median signed error (%) |", "|---|---|---|---|---|---|---|---|"]
     numbers: dict[str, dict] = {}
-    for g in groups + ["all"]:
-        for m in methods:
-            sel = [r for r in rows if r["method"] == m and (g == "all" or group_label(r) == g)]
-            if not sel:
-                continue
+    for g, m, sel in _cells(rows, methods, groups):
             s = error_stats(r[key] for r in sel if r["ok"])
             numbers.setdefault(g, {})[m] = {**s, "runs": len(sel)}
             lines.append(f"| {g} | {m} | {s['n']}/{len(sel)} | {_pct(s['median_abs'])} | {_pct(s['iqr_abs'])} "
@@ -216,11 +221,7 @@ def traverse(part, rows: list[dict]) -> PartReport:
               "| final distance median (m) | final distance 90th pct (m) | how the others ended |",
               "|---|---|---|---|---|---|---|---|---|"]
     numbers: dict[str, dict] = {}
-    for g in groups + ["all"]:
-        for m in methods:
-            sel = [r for r in rows if r["method"] == m and (g == "all" or group_label(r) == g)]
-            if not sel:
-                continue
+    for g, m, sel in _cells(rows, methods, groups):
             reached = [r for r in sel if r["final_distance_m"] is not None and r["final_distance_m"] <= tolerance]
             final = np.array([r["final_distance_m"] for r in sel if r["final_distance_m"] is not None], dtype=float)
             ends: dict[str, int] = {}
