@@ -364,14 +364,18 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from hop_sim.report.analyze import json_default
-    from hop_sim.study import pipeline
-    from hop_sim.study.spec import StudyError
+    from hop_sim.study import forkserver
 
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers {args.workers}: must be at least 1")
     if args.workers is not None and args.scheduler is not None:
         raise UsageError("--workers: the scheduler's cluster has its own workers; give --workers or --scheduler")
+    if args.scheduler is None:
+        forkserver.start()
+    from hop_sim.report.analyze import json_default
+    from hop_sim.study import pipeline
+    from hop_sim.study.spec import StudyError
+
     try:
         report = pipeline.run_and_report(args.file, args.out, workers=args.workers, scheduler=args.scheduler,
                                          progress=not args.json)

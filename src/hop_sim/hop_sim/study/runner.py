@@ -26,7 +26,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 
-from hop_sim.study import tasks
+from hop_sim.study import forkserver, tasks
 from hop_sim.study.spec import Run, Study, StudyError
 from hop_sim.study.store import DATABASE, ResultStore
 
@@ -132,14 +132,13 @@ def _preload_forkserver() -> None:
     it hop_sim, numpy, scipy, numba) and ``distributed`` once, instead of each worker importing
     them after it is spawned: two workers importing at once on two cores took 3-4 s of a study,
     cluster start and shutdown 3.5 s more; forked, the three take about 3 s (the server's
-    imports). The server is the process's one ``forkserver``: a later study, or an ensemble
-    (``ensemble.py``), reuses it with the modules it was started with."""
-    import multiprocessing
-
+    imports), and the server has loaded the compiled kernels too (``forkserver.STUDY_PRELOAD``).
+    The server is the process's one fork server: a later study, or an ensemble (``ensemble.py``),
+    reuses it with the modules it was started with."""
     from distributed.utils import get_mp_context
 
     get_mp_context()  # Dask sets its own list once, on first use: ours replaces it.
-    multiprocessing.get_context("forkserver").set_forkserver_preload(["distributed", tasks.__name__])
+    forkserver.set_preload()
 
 
 def _ready() -> bool:
