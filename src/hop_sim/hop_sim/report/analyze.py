@@ -15,13 +15,13 @@ from typing import Any
 import numpy as np
 
 from hop_sim import __version__, files
-from hop_sim.report import control, paper
+from hop_sim.report import control, paper, sensitivity
 from hop_sim.report.part import PartReport, terrain_label
 
 #: Every part's ``analysis:`` (the study schema's choices, in this order) and the function that
 #: analyses its ok rows: ``(part, rows, figures folder) -> PartReport``.
 ANALYSES = {"friction": paper.friction, "positions": paper.positions, "sweep": paper.sweep,
-            "control": control.control}
+            "control": control.control, "sensitivity": sensitivity.sensitivity}
 
 def analyze(study, rows: list[dict], out: pathlib.Path, outcome=None) -> dict[str, Any]:
     """Figures into ``out/figures``, ``out/report.md`` and ``out/summary.json`` from the study's

@@ -59,13 +59,17 @@ from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 from hop_sim.model.gravity import UniformGravity
 from hop_sim.sim.hop import HopSimulation, Takeoff
 
-__all__ = ["QUANTITIES", "TILT_X", "TILT_Y", "UNCERTAINTY", "Band", "Ensemble", "Member", "Uncertainty",
-           "draw_members", "member_scenario", "run_ensemble"]
+__all__ = ["MODEL_DRAWS", "POSE_DRAWS", "QUANTITIES", "TILT_X", "TILT_Y", "UNCERTAINTY", "Band", "Ensemble",
+           "Member", "Uncertainty", "draw_members", "member_scenario", "model_overrides", "pose_overrides",
+           "run_ensemble", "split_tilt", "tilted"]
 
 #: A member's tilt about the terrain's x and y axes (rad): overrides of this module, not
 #: configuration keys.
 TILT_X = "ensemble.tilt_x_rad"
 TILT_Y = "ensemble.tilt_y_rad"
+#: How many uniform numbers in -1 .. 1 a pose and a model draw take.
+POSE_DRAWS = 5
+MODEL_DRAWS = 4
 #: The take-off quantities a band is given for (attributes of ``hop.Takeoff``).
 QUANTITIES = ("v_h_m_s", "theta_h_rad", "time_s")
 _QUANTILES = (0.05, 0.95)
@@ -99,28 +103,59 @@ UNCERTAINTY = Uncertainty()
 def draw_members(cfg: dict[str, Any], n: int, seed: int = 0,
                  uncertainty: Uncertainty = UNCERTAINTY) -> list[dict[str, float]]:
     """``n`` members' overrides of ``cfg`` (a ``config.load`` result), drawn from
-    ``uncertainty`` with ``seed`` (an int >= 0): member i from ``default_rng([seed, i])``."""
+    ``uncertainty`` with ``seed`` (an int >= 0): member i from ``default_rng([seed, i])``, its
+    first five numbers for the pose (``pose_overrides``), the other four for the model
+    (``model_overrides``)."""
     if not (isinstance(n, int) and n >= 1):
         raise ValueError(f"n = {n!r}: must be an int >= 1 (members)")
     if not (isinstance(seed, int) and seed >= 0):
         raise ValueError(f"seed = {seed!r}: must be an int >= 0")
-    u = uncertainty
-    lo, hi = u.rtol_range
     members = []
     for i in range(n):
-        s = np.random.default_rng([seed, i]).uniform(-1.0, 1.0, 9)
-        members.append({
-            "start.x_m": float(cfg["start.x_m"] + u.position_m * s[0]),
+        s = np.random.default_rng([seed, i]).uniform(-1.0, 1.0, POSE_DRAWS + MODEL_DRAWS)
+        members.append({**pose_overrides(cfg, s[:POSE_DRAWS], uncertainty),
+                        **model_overrides(cfg, s[POSE_DRAWS:], uncertainty)})
+    return members
+
+
+def pose_overrides(cfg: dict[str, Any], s, uncertainty: Uncertainty = UNCERTAINTY) -> dict[str, float]:
+    """The start pose of ``cfg`` moved by ``s`` (``POSE_DRAWS`` numbers in -1 .. 1) times the
+    half-widths of ``uncertainty``: x, y, yaw and the tilt (``TILT_X``, ``TILT_Y``)."""
+    u = uncertainty
+    return {"start.x_m": float(cfg["start.x_m"] + u.position_m * s[0]),
             "start.y_m": float(cfg["start.y_m"] + u.position_m * s[1]),
             "start.yaw_rad": float(cfg["start.yaw_rad"] + u.yaw_rad * s[2]),
             TILT_X: float(u.tilt_rad * s[3]),
-            TILT_Y: float(u.tilt_rad * s[4]),
-            "contact.youngs_modulus_pa": float(cfg["contact.youngs_modulus_pa"] * u.youngs_factor ** s[5]),
-            "contact.damping_n_s_m3": float(cfg["contact.damping_n_s_m3"] * u.damping_factor ** s[6]),
-            "contact.v_eps_m_s": float(cfg["contact.v_eps_m_s"] * u.v_eps_factor ** s[7]),
-            "integrator.rtol": float(lo * (hi / lo) ** (0.5 * (s[8] + 1.0))),
-        })
-    return members
+            TILT_Y: float(u.tilt_rad * s[4])}
+
+
+def model_overrides(cfg: dict[str, Any], s, uncertainty: Uncertainty = UNCERTAINTY) -> dict[str, float]:
+    """The contact parameters and tolerance of ``cfg`` under ``s`` (``MODEL_DRAWS`` numbers in
+    -1 .. 1): each factor ``f ** s_i`` (log-uniform in 1/f .. f) and rtol log-uniform in its range."""
+    u = uncertainty
+    lo, hi = u.rtol_range
+    return {"contact.youngs_modulus_pa": float(cfg["contact.youngs_modulus_pa"] * u.youngs_factor ** s[0]),
+            "contact.damping_n_s_m3": float(cfg["contact.damping_n_s_m3"] * u.damping_factor ** s[1]),
+            "contact.v_eps_m_s": float(cfg["contact.v_eps_m_s"] * u.v_eps_factor ** s[2]),
+            "integrator.rtol": float(lo * (hi / lo) ** (0.5 * (s[3] + 1.0)))}
+
+
+def tilted(sim: HopSimulation, tilt: tuple[float, float]) -> HopSimulation:
+    """``sim`` with its uniform gravity turned by the ground's ``tilt`` (about x, about y, rad;
+    the module docstring); ``ConfigError`` for another gravity model."""
+    if tilt == (0.0, 0.0):
+        return sim
+    if not isinstance(sim.gravity, UniformGravity):
+        raise ConfigError("gravity.model", "point_mass", "an ensemble tilts uniform gravity only")
+    turn = rotation_matrix(quat_from_rotvec([tilt[0], tilt[1], 0.0]))
+    gravity = UniformGravity(g_m_s2=sim.gravity.g_m_s2, direction=turn.T @ sim.gravity.direction)
+    return HopSimulation(sim.model, sim.contact, sim.terrain, gravity, sim.integrator, sim.hop)
+
+
+def split_tilt(overrides: dict[str, Any]) -> tuple[dict[str, Any], tuple[float, float]]:
+    """``overrides`` less ``TILT_X`` and ``TILT_Y``, and the tilt they give."""
+    rest = {k: v for k, v in overrides.items() if k not in (TILT_X, TILT_Y)}
+    return rest, (float(overrides.get(TILT_X, 0.0)), float(overrides.get(TILT_Y, 0.0)))
 
 
 # Per process: the terrain of the configuration last run, by its keys (an ensemble has one;
@@ -131,22 +166,15 @@ _TERRAIN: dict[str, Any] = {}
 def member_scenario(cfg: dict[str, Any], overrides: dict[str, float]) -> scenario.Scenario:
     """The scenario of ``cfg`` with a member's ``overrides`` (``{}``: the central one), its
     gravity tilted by ``TILT_X`` and ``TILT_Y``. Raises ``ConfigError`` as ``scenario.build``."""
-    member = {**cfg, **overrides}
-    tilt = (member.pop(TILT_X, 0.0), member.pop(TILT_Y, 0.0))
+    member, tilt = split_tilt({**cfg, **overrides})
     key = json.dumps({k: v for k, v in member.items() if k.startswith("terrain.")}, sort_keys=True)
     if key not in _TERRAIN:
         _TERRAIN.clear()
         _TERRAIN[key] = scenario.terrain_from_config(member)
     flat = scenario.build({**member, "terrain.preset": "flat"})
     sim = flat.simulation
-    gravity = sim.gravity
-    if tilt != (0.0, 0.0):
-        if not isinstance(gravity, UniformGravity):
-            raise ConfigError("gravity.model", member["gravity.model"], "an ensemble tilts uniform gravity only")
-        turn = rotation_matrix(quat_from_rotvec([tilt[0], tilt[1], 0.0]))
-        gravity = UniformGravity(g_m_s2=gravity.g_m_s2, direction=turn.T @ gravity.direction)
-    simulation = HopSimulation(sim.model, sim.contact, _TERRAIN[key], gravity, sim.integrator, sim.hop)
-    return dataclasses.replace(flat, config=member, simulation=simulation)
+    simulation = HopSimulation(sim.model, sim.contact, _TERRAIN[key], sim.gravity, sim.integrator, sim.hop)
+    return dataclasses.replace(flat, config=member, simulation=tilted(simulation, tilt))
 
 
 @dataclass(frozen=True)

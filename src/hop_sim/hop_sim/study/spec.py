@@ -15,7 +15,7 @@ Study file schema (YAML; every key but ``name`` and ``parts`` optional)::
     output: out/paper              # default for --out (relative to the working directory)
     parts:
       - name: friction_sweep       # unique within the study, [A-Za-z0-9_-]+
-        analysis: friction         # friction | positions | sweep (default sweep) | control, see report.analyze
+        analysis: friction         # friction | positions | sweep (default sweep) | control | sensitivity
         terrains: [flat, rocks_1_2cm]   # terrain presets (rockfield.PRESETS)
         seeds: [0]                 # terrain seeds (default [0])
         set: {brake.t_c_s: 0.05}   # overrides for this part, on top of base
@@ -53,6 +53,23 @@ heading, hopping and re-planning until the rover rests within ``tolerance_m`` of
 ``paper`` (eqs. 30-31, re-calibrated on every hop: the paper's strategy repeated), ``shooting``,
 ``model`` (each hop's first touchdown aimed at the goal) and ``model_rest`` (each hop's
 predicted rest). Each traverse is its own task.
+
+A part with ``analysis: sensitivity`` asks how much of each spot's take-off depends on what the
+paper's text does not fix (issue 18); it needs ``positions`` (the spots) and a ``perturb`` block,
+and takes no grid::
+
+    perturb: {poses: 4, models: 6, seed: 0}
+
+At each spot it runs the configured take-off (pose 0, model 0) and every combination of
+``poses`` pose draws with ``models`` model draws (``1 + poses x models`` runs), from the
+uncertainty model of ``ensemble`` (``UNCERTAINTY``): a pose draw moves the start by up to
++-0.5 mm and +-0.05 deg in yaw and tilts the ground by up to +-0.05 deg (drawn per spot, from
+``default_rng([seed, 0, terrain seed, crc32(preset), spot, pose])``); a model draw scales Young's
+modulus, the damping and v_eps and picks the tolerance (drawn once for the whole part, from
+``default_rng([seed, 1, model])``, so every spot and terrain meets the same models: the design
+is crossed in model, nested in pose). The rover is placed again at rest for every draw. The
+run's ``perturbation`` (spot, pose and model numbers, tilt) is stored with its row; the report's
+variance decomposition is ``report.sensitivity``'s.
 
 ``positions`` omitted: the configured start (``start.x_m``, ``start.y_m``, ``start.yaw_rad``;
 by default the terrain origin, as in the paper). ``random``: ``N`` positions uniform on the
@@ -100,8 +117,6 @@ import json
 import math
 import pathlib
 import re
-import reprlib
-import sys
 import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
@@ -110,37 +125,49 @@ from typing import Any
 import numpy as np
 
 from hop_sim import config, scenario
-from hop_sim.control import strategy
-from hop_sim.control.settings import CONTROLLER_DEFAULTS
-from hop_sim.errors import ConfigError, HopError
+from hop_sim.errors import ConfigError
 from hop_sim.model.rockfield import PRESETS, RockFieldSpec
 from hop_sim.report.analyze import ANALYSES
+from hop_sim.study import ensemble
+from hop_sim.study.checks import (
+    MAX_SEED,
+    SHOWN,
+    StudyError,
+    bad,
+    is_number,
+    mapping,
+    number,
+    numbers_fit,
+    seed_number,
+    unknown,
+)
+from hop_sim.study.control_part import (
+    CONTROL_KEYS,
+    CONTROL_METHODS,
+    TRAVERSE_KEYS,
+    TRAVERSE_METHODS,
+    Control,
+    control_points,
+    parse_control,
+)
 
-CONTROL_METHODS = strategy.METHODS
-CONTROL_KEYS = {"targets_m", "methods", "headings_rad", "heading_seed", "follow", "beta_trial_rad_s2",
-                "beta_max_rad_s2", "g_m_s2", "traverse"}
-TRAVERSE_KEYS = {"tolerance_m", "max_hops"}
-TRAVERSE_METHODS = ("paper", "shooting", "model", "model_rest")
+__all__ = ["CONTROL_KEYS", "CONTROL_METHODS", "MAX_RUNS", "MAX_SEED", "TRAVERSE_KEYS", "TRAVERSE_METHODS", "Control",
+           "Part", "Perturb", "Positions", "Run", "Study", "StudyError", "is_number", "load_study", "run_id"]
+
 FITS = ("none", "proportional")
 DEFAULT_MARGIN_M = 0.25
 #: The most runs a study may hold (all parts together), checked before they are expanded.
 MAX_RUNS = 1_000_000
-#: The largest seed (terrain, positions, headings): SQLite's INTEGER, as ``terrain.seed``'s range.
-MAX_SEED = 2**63 - 1
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 _TOP_KEYS = {"name", "description", "config", "base", "output", "parts"}
-_PART_KEYS = {"name", "analysis", "terrains", "seeds", "set", "grid", "positions", "fit", "control"}
+_PART_KEYS = {"name", "analysis", "terrains", "seeds", "set", "grid", "positions", "fit", "control", "perturb"}
+PERTURB_KEYS = {"poses", "models", "seed"}
+#: The most pose or model draws of a sensitivity part (each spot runs their product).
+MAX_DRAWS = 1000
 _POSITION_KEYS = {"random", "seed", "margin_m"}
 # Keys a study sets through its own fields; in base / set / grid they would be ambiguous.
 _TERRAIN_KEYS = ("terrain.preset", "terrain.seed")
 _POSITION_CONFIG_KEYS = ("start.x_m", "start.y_m")
-# How a value shows in a message (as ConfigError shows it): cut short when no one would type it.
-_SHOWN = reprlib.Repr()
-_SHOWN.maxstring = _SHOWN.maxother = _SHOWN.maxlong = 80
-
-
-class StudyError(HopError, ValueError):
-    """A bad study file or output folder; the message is one line."""
 
 
 @dataclass(frozen=True)
@@ -166,25 +193,23 @@ class Positions:
 
 
 @dataclass(frozen=True)
-class Control:
-    """A control part's targets, methods, headings and controller settings (module docstring)."""
+class Perturb:
+    """A sensitivity part's draws (module docstring): ``poses`` start poses per spot and
+    ``models`` parameter sets shared by every spot, drawn with ``seed``."""
 
-    targets_m: tuple[float, ...]
-    methods: tuple[str, ...] = ("flat", "paper", "repeated")
-    headings_rad: tuple[float, ...] | None = None   # None: random, one per position
-    heading_seed: int = 0
-    follow: str = "touchdown"
-    beta_trial_rad_s2: float = CONTROLLER_DEFAULTS["beta_trial_rad_s2"]
-    beta_max_rad_s2: float = CONTROLLER_DEFAULTS["beta_max_rad_s2"]
-    g_m_s2: float = 0.0
-    #: traverses: (tolerance_m, max_hops); None: single hops
-    traverse: tuple[float, int] | None = None
+    poses: int
+    models: int
+    seed: int = 0
 
-    def headings(self, terrain_seed: int, preset: str, position: int) -> tuple[float, ...]:
-        if self.headings_rad is not None:
-            return self.headings_rad
-        rng = np.random.default_rng([self.heading_seed, terrain_seed, zlib.crc32(preset.encode()), position])
-        return (float(rng.uniform(-math.pi, math.pi)),)
+    def pose(self, cfg: dict[str, Any], terrain_seed: int, preset: str, spot: int, p: int) -> dict[str, float]:
+        """Pose draw ``p`` (1 .. poses) at ``spot`` of ``cfg``'s terrain: ``ensemble.pose_overrides``."""
+        rng = np.random.default_rng([self.seed, 0, terrain_seed, zlib.crc32(preset.encode()), spot, p])
+        return ensemble.pose_overrides(cfg, rng.uniform(-1.0, 1.0, ensemble.POSE_DRAWS))
+
+    def model(self, cfg: dict[str, Any], m: int) -> dict[str, float]:
+        """Model draw ``m`` (1 .. models), the same at every spot: ``ensemble.model_overrides``."""
+        rng = np.random.default_rng([self.seed, 1, m])
+        return ensemble.model_overrides(cfg, rng.uniform(-1.0, 1.0, ensemble.MODEL_DRAWS))
 
 
 @dataclass(frozen=True)
@@ -198,6 +223,7 @@ class Part:
     positions: Positions
     fit: str = "none"
     control: Control | None = None
+    perturb: Perturb | None = None
 
 
 @dataclass(frozen=True)
@@ -217,6 +243,9 @@ class Run:
     config: dict[str, Any]
     #: control runs: target_m, heading_rad, method and the part's controller settings
     control: dict[str, Any] | None = None
+    #: sensitivity runs: ``spot``, ``pose``, ``model`` (0: as configured) and the ground's
+    #: ``tilt_x_rad``, ``tilt_y_rad`` (``ensemble.TILT_X``, ``TILT_Y``)
+    perturbation: dict[str, Any] | None = None
 
     @property
     def task(self) -> str:
@@ -251,75 +280,22 @@ class Study:
 
 # --- loading and validation -------------------------------------------------------------
 
-def _bad(where: str, value: Any, allowed: str) -> StudyError:
-    """``where = value: allowed``, the value cut short as ``ConfigError`` shows it."""
-    return StudyError(str(ConfigError(where, value, allowed)))
-
-
-def _is_number(value: Any) -> bool:
-    """A finite int or float (an int beyond the floats' range is not)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return False
-    return abs(value) <= sys.float_info.max if isinstance(value, int) else math.isfinite(value)
-
-
-def _number(where: str, value: Any, *, integer: bool = False, minimum: float | None = None,
-            maximum: float | None = None) -> float | int:
-    ok = _is_number(value) and (not integer or float(value) == int(value))
-    ok = ok and (minimum is None or value >= minimum) and (maximum is None or value <= maximum)
-    if not ok:
-        if integer and minimum is not None and maximum is not None:
-            raise _bad(where, value, f"must be an integer in {minimum:d} .. {maximum:d}")
-        kind = "an integer" if integer else "a finite number"
-        raise _bad(where, value, f"must be {kind}" + (f" >= {minimum:g}" if minimum is not None else ""))
-    return int(value) if integer else float(value)
-
-
-def _seed(where: str, value: Any) -> int:
-    return _number(where, value, integer=True, minimum=0, maximum=MAX_SEED)
-
-
-def _numbers_fit(where: str, layer: Mapping[str, Any]) -> None:
-    """Every number in a layer of config values (and in its lists) within the floats' range, so
-    that the config's checks can compare it."""
-    for key, value in layer.items():
-        for item in value if isinstance(value, list) else [value]:
-            if isinstance(item, int) and not isinstance(item, bool) and not _is_number(item):
-                raise _bad(f"{where}{key}", value, "must be a finite number")
-
-
-def _mapping(where: str, value: Any) -> dict[str, Any]:
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise StudyError(f"{where}: must be a mapping of config keys to values")
-    flat = config.flatten(value)
-    _numbers_fit(f"{where}.", flat)
-    return flat
-
-
-def _unknown(where: str, given: Mapping[str, Any], allowed: set[str]) -> None:
-    extra = sorted(set(given) - allowed)
-    if extra:
-        raise StudyError(f"{where}: unknown key {_SHOWN.repr(extra[0])} (allowed: {', '.join(sorted(allowed))})")
-
-
 def _positions(where: str, value: Any) -> Positions:
     if value is None:
         return Positions()
     if isinstance(value, Mapping):
-        _unknown(where, value, _POSITION_KEYS)
+        unknown(where, value, _POSITION_KEYS)
         if "random" not in value:
             raise StudyError(f"{where}: needs 'random: N' (or give a list of [x, y] points)")
-        return Positions(random=_number(f"{where}.random", value["random"], integer=True, minimum=1, maximum=MAX_RUNS),
-                         seed=_seed(f"{where}.seed", value.get("seed", 0)),
-                         margin_m=_number(f"{where}.margin_m", value.get("margin_m", DEFAULT_MARGIN_M), minimum=0))
+        return Positions(random=number(f"{where}.random", value["random"], integer=True, minimum=1, maximum=MAX_RUNS),
+                         seed=seed_number(f"{where}.seed", value.get("seed", 0)),
+                         margin_m=number(f"{where}.margin_m", value.get("margin_m", DEFAULT_MARGIN_M), minimum=0))
     if isinstance(value, list) and value:
         points = []
         for i, p in enumerate(value):
             if not (isinstance(p, list) and len(p) in (2, 3)):
-                raise _bad(f"{where}[{i}]", p, "must be [x, y] or [x, y, yaw] (m, m, rad)")
-            xs = [_number(f"{where}[{i}]", c) for c in p]
+                raise bad(f"{where}[{i}]", p, "must be [x, y] or [x, y, yaw] (m, m, rad)")
+            xs = [number(f"{where}[{i}]", c) for c in p]
             points.append((xs[0], xs[1], xs[2] if len(xs) == 3 else None))
         return Positions(points=tuple(points))
     raise StudyError(f"{where}: must be {{random: N, seed: S, margin_m: M}} or a non-empty list of [x, y] points")
@@ -328,32 +304,32 @@ def _positions(where: str, value: Any) -> Positions:
 def _part(where: str, raw: Any, names: set[str]) -> Part:
     if not isinstance(raw, Mapping):
         raise StudyError(f"{where}: must be a mapping")
-    _unknown(where, raw, _PART_KEYS)
+    unknown(where, raw, _PART_KEYS)
     name = raw.get("name")
     if not (isinstance(name, str) and _NAME.match(name)):
-        raise _bad(f"{where}.name", name, "must be a name of letters, digits, '_' or '-'")
+        raise bad(f"{where}.name", name, "must be a name of letters, digits, '_' or '-'")
     if name in names:
         raise StudyError(f"{where}.name = {name!r}: another part has this name")
     where = f"{where} ({name})"
     analysis = raw.get("analysis", "sweep")
     if not (isinstance(analysis, str) and analysis in ANALYSES):
-        raise _bad(f"{where}.analysis", analysis, f"must be one of {', '.join(ANALYSES)}")
+        raise bad(f"{where}.analysis", analysis, f"must be one of {', '.join(ANALYSES)}")
     terrains = raw.get("terrains")
     if not (isinstance(terrains, list) and terrains):
         raise StudyError(f"{where}.terrains: must be a non-empty list of presets ({', '.join(PRESETS)})")
     for preset in terrains:
         if not (isinstance(preset, str) and preset in PRESETS):
-            raise StudyError(f"{where}.terrains: unknown preset {_SHOWN.repr(preset)} (available: {', '.join(PRESETS)})")
+            raise StudyError(f"{where}.terrains: unknown preset {SHOWN.repr(preset)} (available: {', '.join(PRESETS)})")
     seeds = raw.get("seeds", [0])
     if not (isinstance(seeds, list) and seeds):
         raise StudyError(f"{where}.seeds: must be a non-empty list of integers >= 0")
-    seeds = [_seed(f"{where}.seeds", s) for s in seeds]
-    overrides = _mapping(f"{where}.set", raw.get("set"))
+    seeds = [seed_number(f"{where}.seeds", s) for s in seeds]
+    overrides = mapping(f"{where}.set", raw.get("set"))
     grid = _grid(f"{where}.grid", raw["grid"]) if "grid" in raw else {}
     positions = _positions(f"{where}.positions", raw.get("positions"))
     fit = raw.get("fit", "none")
     if fit not in FITS:
-        raise _bad(f"{where}.fit", fit, f"must be one of {', '.join(FITS)}")
+        raise bad(f"{where}.fit", fit, f"must be one of {', '.join(FITS)}")
     if fit != "none" and analysis != "sweep":
         raise StudyError(f"{where}.fit: only for analysis: sweep")
     for key in _TERRAIN_KEYS:
@@ -374,12 +350,33 @@ def _part(where: str, raw: Any, names: set[str]) -> Part:
     if (analysis == "control") != ("control" in raw):
         raise StudyError(f"{where}: " + ("analysis: control needs a control block (targets_m, ...)" if "control" not in raw
                                          else "control: only for analysis: control"))
-    control = _control(f"{where}.control", raw["control"]) if "control" in raw else None
+    control = parse_control(f"{where}.control", raw["control"]) if "control" in raw else None
+    if (analysis == "sensitivity") != ("perturb" in raw):
+        raise StudyError(f"{where}: " + ("analysis: sensitivity needs a perturb block (poses, models, seed)"
+                                         if "perturb" not in raw else "perturb: only for analysis: sensitivity"))
+    perturb = _perturb(f"{where}.perturb", raw["perturb"]) if "perturb" in raw else None
+    if perturb is not None:
+        if grid:
+            raise StudyError(f"{where}: analysis: sensitivity takes no grid (one configuration, spots x draws)")
+        if not (positions.random or positions.points):
+            raise StudyError(f"{where}: analysis: sensitivity needs positions (random: N or a list of spots)")
     if control is not None:
         for key in ("brake.beta_rad_s2", "brake.pair"):
             if key in grid:
                 raise StudyError(f"{where}: {key} is chosen by the controller in analysis: control, not by grid")
-    return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit, control)
+    return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit, control, perturb)
+
+
+def _perturb(where: str, raw: Any) -> Perturb:
+    if not isinstance(raw, Mapping):
+        raise StudyError(f"{where}: must be a mapping with poses, models and seed")
+    unknown(where, raw, PERTURB_KEYS)
+    counts = {}
+    for key in ("poses", "models"):
+        if key not in raw:
+            raise StudyError(f"{where}: needs {key}: N (draws, 2 .. {MAX_DRAWS})")
+        counts[key] = number(f"{where}.{key}", raw[key], integer=True, minimum=2, maximum=MAX_DRAWS)
+    return Perturb(counts["poses"], counts["models"], seed_number(f"{where}.seed", raw.get("seed", 0)))
 
 
 def _grid(where: str, raw: Any) -> dict[str, tuple[Any, ...]]:
@@ -392,82 +389,22 @@ def _grid(where: str, raw: Any) -> dict[str, tuple[Any, ...]]:
         if isinstance(values, list) and not values:
             raise StudyError(f"{where}.{key}: empty; must be a non-empty list of values")
         if not isinstance(values, list):
-            raise _bad(f"{where}.{key}", values, "must be a non-empty list of values")
+            raise bad(f"{where}.{key}", values, "must be a non-empty list of values")
         if len(set(map(repr, values))) != len(values):
             raise StudyError(f"{where}.{key}: repeats a value")
         grid[str(key)] = tuple(values)
-    _numbers_fit(f"{where}.", {key: list(values) for key, values in grid.items()})
+    numbers_fit(f"{where}.", {key: list(values) for key, values in grid.items()})
     return grid
 
 
-def _control(where: str, raw: Any) -> Control:
-    if not isinstance(raw, Mapping):
-        raise StudyError(f"{where}: must be a mapping with targets_m, methods, ...")
-    _unknown(where, raw, CONTROL_KEYS)
-    targets = raw.get("targets_m")
-    if not (isinstance(targets, list) and targets):
-        raise StudyError(f"{where}.targets_m: must be a non-empty list of distances (m)")
-    targets = [_number(f"{where}.targets_m", t) for t in targets]
-    if min(targets) <= 0 or len(set(targets)) != len(targets):
-        raise _bad(f"{where}.targets_m", targets, "must be distinct distances > 0 (m)")
-    methods = raw.get("methods", list(Control.methods))
-    if not (isinstance(methods, list) and methods):
-        raise StudyError(f"{where}.methods: must be a non-empty list of distinct methods ({', '.join(CONTROL_METHODS)})")
-    for method in methods:
-        if not (isinstance(method, str) and method in CONTROL_METHODS):
-            raise StudyError(f"{where}.methods: unknown method {_SHOWN.repr(method)} "
-                             f"(available: {', '.join(CONTROL_METHODS)})")
-    if len(set(methods)) != len(methods):
-        raise StudyError(f"{where}.methods: must be a non-empty list of distinct methods ({', '.join(CONTROL_METHODS)})")
-    headings = raw.get("headings_rad", "random")
-    if headings == "random":
-        headings = None
-    elif isinstance(headings, list) and headings:
-        headings = tuple(_number(f"{where}.headings_rad", h) for h in headings)
-        if len(set(headings)) != len(headings):
-            raise StudyError(f"{where}.headings_rad: repeats a value")
-    else:
-        raise _bad(f"{where}.headings_rad", headings, "must be random or a non-empty list of angles (rad)")
-    follow = raw.get("follow", "touchdown")
-    if follow not in ("touchdown", "rest"):
-        raise _bad(f"{where}.follow", follow, "must be touchdown or rest")
-    beta_trial = _number(f"{where}.beta_trial_rad_s2", raw.get("beta_trial_rad_s2", Control.beta_trial_rad_s2))
-    beta_max = _number(f"{where}.beta_max_rad_s2", raw.get("beta_max_rad_s2", Control.beta_max_rad_s2))
-    for key, value in (("beta_trial_rad_s2", beta_trial), ("beta_max_rad_s2", beta_max)):
-        if value <= 0:
-            raise StudyError(f"{where}.{key} = {value!r}: must be > 0")
-    traverse = _traverse(f"{where}.traverse", raw["traverse"], methods) if "traverse" in raw else None
-    if traverse is None and "model_rest" in methods and follow != "rest":
-        raise StudyError(f"{where}.methods: model_rest aims at the rest point, so it needs follow: rest")
-    return Control(targets_m=tuple(targets), methods=tuple(methods), headings_rad=headings,
-                   heading_seed=_seed(f"{where}.heading_seed", raw.get("heading_seed", 0)),
-                   follow="rest" if traverse is not None else follow, beta_trial_rad_s2=beta_trial,
-                   beta_max_rad_s2=beta_max, g_m_s2=_number(f"{where}.g_m_s2", raw.get("g_m_s2", 0.0), minimum=0),
-                   traverse=traverse)
-
-
-def _traverse(where: str, raw: Any, methods) -> tuple[float, int]:
-    if not isinstance(raw, Mapping):
-        raise StudyError(f"{where}: must be a mapping with tolerance_m and max_hops")
-    _unknown(where, raw, TRAVERSE_KEYS)
-    tolerance = _number(f"{where}.tolerance_m", raw.get("tolerance_m", 0.5))
-    if not tolerance > 0:
-        raise StudyError(f"{where}.tolerance_m = {tolerance!r}: must be > 0")
-    hops = raw.get("max_hops", 8)
-    if isinstance(hops, bool) or not isinstance(hops, int) or hops < 1:
-        raise _bad(f"{where}.max_hops", hops, "must be an integer >= 1")
-    for method in methods:
-        if method not in TRAVERSE_METHODS:
-            raise StudyError(f"{where}: method {method!r} does not traverse (traverse methods: "
-                             f"{', '.join(TRAVERSE_METHODS)})")
-    return float(tolerance), hops
-
-
-def run_id(part: str, cfg: Mapping[str, Any], control: Mapping[str, Any] | None = None) -> str:
+def run_id(part: str, cfg: Mapping[str, Any], control: Mapping[str, Any] | None = None, *,
+           perturbation: Mapping[str, Any] | None = None) -> str:
     """The id of a run: its inputs, hashed (see the module docstring)."""
     inputs = {"part": part, "config": dict(cfg)}
     if control is not None:
         inputs["control"] = dict(control)
+    if perturbation is not None:
+        inputs["perturbation"] = dict(perturbation)
     text = json.dumps(inputs, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -495,26 +432,26 @@ def load_study(path: str | pathlib.Path) -> Study:
         raise StudyError(str(exc)) from None
     if not isinstance(document, Mapping):
         raise StudyError(f"{path}: expected a mapping with name and parts at the top")
-    _unknown(str(path), document, _TOP_KEYS)
+    unknown(str(path), document, _TOP_KEYS)
     name = document.get("name")
     if not (isinstance(name, str) and _NAME.match(name)):
-        raise _bad(f"{path}: name", name, "must be a name of letters, digits, '_' or '-'")
+        raise bad(f"{path}: name", name, "must be a name of letters, digits, '_' or '-'")
     description = document.get("description", "")
     if not isinstance(description, str):
         raise StudyError(f"{path}: description: must be text")
     output = document.get("output", f"out/{name}")
     if not isinstance(output, str) or not output or "\0" in output:
-        raise _bad(f"{path}: output", output, "must be a folder path")
+        raise bad(f"{path}: output", output, "must be a folder path")
     file_layer: dict[str, Any] = {}
     if document.get("config") is not None:
         if not isinstance(document["config"], str) or "\0" in document["config"]:
-            raise _bad(f"{path}: config", document["config"], "must be the path of a ROS 2 parameter file")
+            raise bad(f"{path}: config", document["config"], "must be the path of a ROS 2 parameter file")
         try:
             file_layer = config.parameters_from_file(path.parent / document["config"])
         except ConfigError as exc:
             raise StudyError(f"{path}: config: {exc}") from None
-        _numbers_fit(f"{path}: config: ", file_layer)
-    base = _mapping(f"{path}: base", document.get("base"))
+        numbers_fit(f"{path}: config: ", file_layer)
+    base = mapping(f"{path}: base", document.get("base"))
     for key in _TERRAIN_KEYS:
         if key in base:
             raise StudyError(f"{path}: base: {key} is set by each part's terrains / seeds")
@@ -546,6 +483,8 @@ def _run_count(part: Part) -> int:
     if part.control is not None:
         headings = 1 if part.control.headings_rad is None else len(part.control.headings_rad)
         count *= headings * len(part.control.targets_m) * len(part.control.methods)
+    if part.perturb is not None:
+        count *= 1 + part.perturb.poses * part.perturb.models
     return count
 
 
@@ -574,27 +513,42 @@ def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
                         raise StudyError(f"{where}: {exc}") from None
                     radius = _validate(where, cfg, checked)
                     _check_position(where, cfg, radius, part.positions)
-                    for control in _control_points(part.control, seed, preset, p):
+                    if part.perturb is not None:
+                        for run in _perturbed(where, part, file_layer, overrides, cfg, p, index):
+                            yield run
+                            index += 1
+                        continue
+                    for control in control_points(part.control, seed, preset, p):
                         yield Run(id=run_id(part.name, cfg, control), part=part.name, index=index, terrain=preset,
                                   terrain_seed=seed, x_m=cfg["start.x_m"], y_m=cfg["start.y_m"],
                                   yaw_rad=cfg["start.yaw_rad"], overrides=overrides, config=cfg, control=control)
                         index += 1
 
 
-def _control_points(control: Control | None, terrain_seed: int, preset: str, position: int) -> Iterator[dict | None]:
-    """A control part's (heading, target, method) inputs at one position; one ``None`` for
-    other parts."""
-    if control is None:
-        yield None
-        return
-    settings = {"follow": control.follow, "beta_trial_rad_s2": control.beta_trial_rad_s2,
-                "beta_max_rad_s2": control.beta_max_rad_s2, "g_m_s2": control.g_m_s2}
-    if control.traverse is not None:
-        settings["tolerance_m"], settings["max_hops"] = control.traverse
-    for heading in control.headings(terrain_seed, preset, position):
-        for target in control.targets_m:
-            for method in control.methods:
-                yield {"heading_rad": heading, "target_m": target, "method": method, **settings}
+def _perturbed(where: str, part: Part, file_layer: dict[str, Any], overrides: dict[str, Any], cfg: dict[str, Any],
+               spot: int, index: int) -> Iterator[Run]:
+    """A sensitivity part's runs at one spot (``cfg``): the configured one (pose 0, model 0),
+    then every pose draw with every model draw. The tilt is not a configuration key: it is the
+    run's ``perturbation``, and part of its id."""
+    if cfg["gravity.model"] != "uniform":
+        raise StudyError(f"{where}: analysis: sensitivity tilts uniform gravity only; gravity.model = "
+                         f"{cfg['gravity.model']!r}")
+    preset, terrain_seed = cfg["terrain.preset"], cfg["terrain.seed"]
+    models = [part.perturb.model(cfg, m) for m in range(1, part.perturb.models + 1)]
+    draws = [(0, 0, {}, {})] + [(p, m, part.perturb.pose(cfg, terrain_seed, preset, spot, p), models[m - 1])
+                                for p in range(1, part.perturb.poses + 1) for m in range(1, part.perturb.models + 1)]
+    for p, m, pose, model in draws:
+        moved, (tilt_x, tilt_y) = ensemble.split_tilt(pose)
+        mine = {**overrides, **moved, **model}
+        try:
+            member = config.merge(file_layer, mine)
+        except ConfigError as exc:
+            raise StudyError(f"{where}: {exc}") from None
+        perturbation = {"spot": spot, "pose": p, "model": m, "tilt_x_rad": tilt_x, "tilt_y_rad": tilt_y}
+        yield Run(id=run_id(part.name, member, perturbation=perturbation), part=part.name, index=index,
+                  terrain=preset, terrain_seed=terrain_seed, x_m=member["start.x_m"], y_m=member["start.y_m"],
+                  yaw_rad=member["start.yaw_rad"], overrides=mine, config=member, perturbation=perturbation)
+        index += 1
 
 
 def _validate(where: str, cfg: dict[str, Any], checked: dict[str, float]) -> float:

@@ -11,7 +11,11 @@ and a killed writer leaves every committed row intact):
   ``error``, ``v_h_m_s``, ``theta_h_rad``, ``takeoff_time_s`` (since the brake started),
   ``micro_contacts``, take-off velocity ``vx_m_s`` ... and position ``takeoff_x_m`` ...,
   ``rhs_evaluations``, ``wall_time_s`` (the whole run), ``settle_wall_time_s`` (its settling),
-  ``worker`` (host:pid) and ``finished_utc``.
+  ``worker`` (host:pid) and ``finished_utc``. A run of an ``analysis: sensitivity`` part adds
+  its ``perturbation`` (``spot``, ``pose``, ``model``, 0 for the configured one, and the ground's
+  ``tilt_x_rad``, ``tilt_y_rad``) and what holds the rover at its start (``sim.support``):
+  ``support_rocks``, ``support_ground`` (1 on the ground plane), ``support_kind``,
+  ``support_tilt_deg``, ``support_depth_m``; other runs leave these empty.
 - table ``control_runs``: one row per run of an ``analysis: control`` part (one target,
   heading and method from one start; ``spec``'s docstring). Inputs: those of ``runs``, and
   ``method``, ``target_m``, ``heading_rad`` (requested). Outputs (``CONTROL_OUTPUT_COLUMNS``):
@@ -71,7 +75,11 @@ INPUT_COLUMNS = ("id", "study", "part", "idx", "terrain", "terrain_seed", "x_m",
                  "overrides", "config")
 OUTPUT_COLUMNS = ("ok", "error", "v_h_m_s", "theta_h_rad", "takeoff_time_s", "micro_contacts",
                   "vx_m_s", "vy_m_s", "vz_m_s", "takeoff_x_m", "takeoff_y_m", "takeoff_z_m",
-                  "rhs_evaluations", "wall_time_s", "settle_wall_time_s", "worker", "finished_utc")
+                  "rhs_evaluations", "wall_time_s", "settle_wall_time_s", "worker", "finished_utc",
+                  "spot", "pose", "model", "tilt_x_rad", "tilt_y_rad",
+                  "support_rocks", "support_ground", "support_kind", "support_tilt_deg", "support_depth_m")
+#: The inputs of a sensitivity run (``spec.Run.perturbation``), stored among the outputs.
+PERTURBATION_COLUMNS = ("spot", "pose", "model", "tilt_x_rad", "tilt_y_rad")
 #: Outputs that depend on where and when a run ran, not on its inputs.
 MACHINE_COLUMNS = ("wall_time_s", "settle_wall_time_s", "worker", "finished_utc")
 CONTROL_INPUT_COLUMNS = INPUT_COLUMNS + ("method", "target_m", "heading_rad")
@@ -87,27 +95,22 @@ CONTROL_OUTPUT_COLUMNS = (
     "predicted_rest_m", "predicted_rest_low_m", "predicted_rest_high_m",
     "goal_x_m", "goal_y_m", "hops", "trial_hops", "final_distance_m", "final_x_m", "final_y_m")
 _TEXT_COLUMNS = {"id", "study", "part", "terrain", "overrides", "config", "method", "error", "wheel_pair",
-                 "worker", "finished_utc"}
-_INTEGER_COLUMNS = {"idx", "terrain_seed", "ok", "bounces", "rhs_evaluations", "hops", "trial_hops"}
+                 "worker", "finished_utc", "support_kind"}
+_INTEGER_COLUMNS = {"idx", "terrain_seed", "ok", "bounces", "rhs_evaluations", "hops", "trial_hops", "micro_contacts",
+                    "spot", "pose", "model", "support_rocks", "support_ground"}
+_NOT_NULL = {"study", "part", "idx", "terrain", "terrain_seed", "overrides", "config", "ok"}
 
 
-def _column(name: str) -> str:
+def _column(name: str, table: str = "control_runs") -> str:
     kind = "TEXT" if name in _TEXT_COLUMNS else "INTEGER" if name in _INTEGER_COLUMNS else "REAL"
-    return f"{name} {kind}" + (" PRIMARY KEY" if name == "id" else "")
+    constraint = " PRIMARY KEY" if name == "id" else " NOT NULL" if table == "runs" and name in _NOT_NULL else ""
+    return f"{name} {kind}{constraint}"
 
-_SCHEMA = """
-CREATE TABLE IF NOT EXISTS runs (
-    id TEXT PRIMARY KEY, study TEXT NOT NULL, part TEXT NOT NULL, idx INTEGER NOT NULL,
-    terrain TEXT NOT NULL, terrain_seed INTEGER NOT NULL, x_m REAL, y_m REAL, yaw_rad REAL,
-    overrides TEXT NOT NULL, config TEXT NOT NULL,
-    ok INTEGER NOT NULL, error TEXT, v_h_m_s REAL, theta_h_rad REAL, takeoff_time_s REAL,
-    micro_contacts INTEGER, vx_m_s REAL, vy_m_s REAL, vz_m_s REAL,
-    takeoff_x_m REAL, takeoff_y_m REAL, takeoff_z_m REAL,
-    rhs_evaluations INTEGER, wall_time_s REAL, settle_wall_time_s REAL, worker TEXT, finished_utc TEXT
-);
-CREATE TABLE IF NOT EXISTS studies (name TEXT NOT NULL, text TEXT NOT NULL, started_utc TEXT NOT NULL);
-""" + (f"CREATE TABLE IF NOT EXISTS control_runs ("
-       f"{', '.join(_column(c) for c in CONTROL_INPUT_COLUMNS + CONTROL_OUTPUT_COLUMNS)});\n")
+
+_SCHEMA = (f"CREATE TABLE IF NOT EXISTS runs ({', '.join(_column(c, 'runs') for c in INPUT_COLUMNS + OUTPUT_COLUMNS)});\n"
+           "CREATE TABLE IF NOT EXISTS studies (name TEXT NOT NULL, text TEXT NOT NULL, started_utc TEXT NOT NULL);\n"
+           f"CREATE TABLE IF NOT EXISTS control_runs ("
+           f"{', '.join(_column(c) for c in CONTROL_INPUT_COLUMNS + CONTROL_OUTPUT_COLUMNS)});\n")
 _TABLES = ("runs", "studies", "control_runs")
 
 
@@ -288,6 +291,7 @@ class ResultStore:
         }
         if run.control is None:
             table, columns = "runs", INPUT_COLUMNS + OUTPUT_COLUMNS
+            values.update(run.perturbation or {})
         else:
             table, columns = "control_runs", CONTROL_INPUT_COLUMNS + CONTROL_OUTPUT_COLUMNS
             values.update(method=run.control["method"], target_m=run.control["target_m"],

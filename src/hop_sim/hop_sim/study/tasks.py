@@ -25,6 +25,8 @@ from hop_sim.control import strategy
 from hop_sim.control.settings import Settings
 from hop_sim.sim.hop import HopSimulation
 from hop_sim.sim.placement import settled_state
+from hop_sim.sim.support import describe_support
+from hop_sim.study import ensemble
 from hop_sim.study.spec import Run
 
 # Per worker process: terrains by their config keys, the rest of a scenario by everything but
@@ -67,11 +69,14 @@ def _scenario(cfg: dict[str, Any]) -> scenario.Scenario:
     return dataclasses.replace(_cached(_SCENARIOS, key, _MAX_SCENARIOS, build), config=cfg)
 
 
-def _start(built: scenario.Scenario) -> np.ndarray:
+def _start(built: scenario.Scenario, tilt: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """The run's start state, settled once per worker for everything settling depends on: the
+    configuration less the brake, and the ground's ``tilt`` (``built``'s gravity)."""
     cfg = built.config
     if built.simulation.terrain.is_flat or cfg["start.placement"] != "settled":
         return built.start_state()
-    key = json.dumps({k: v for k, v in cfg.items() if not k.startswith("brake.")}, sort_keys=True)
+    key = json.dumps({"config": {k: v for k, v in cfg.items() if not k.startswith("brake.")}, "tilt": tilt},
+                     sort_keys=True)
     state = _cached(_SETTLED, key, _MAX_SETTLED, lambda: settled_state(
         built.simulation, cfg["start.x_m"], cfg["start.y_m"], cfg["start.yaw_rad"], rest=cfg["start.rest"]))
     return state.copy()
@@ -84,10 +89,15 @@ def execute(run: Run) -> dict[str, Any]:
     row: dict[str, Any] = {"ok": False, "error": None, "worker": f"{socket.gethostname()}:{os.getpid()}"}
     settle_s = 0.0
     try:
-        built = _scenario(run.config)
+        built, tilt = _scenario(run.config), (0.0, 0.0)
+        if run.perturbation is not None:
+            tilt = (run.perturbation["tilt_x_rad"], run.perturbation["tilt_y_rad"])
+            built = dataclasses.replace(built, simulation=ensemble.tilted(built.simulation, tilt))
         t0 = time.perf_counter()
-        state = _start(built)
+        state = _start(built, tilt)
         settle_s = time.perf_counter() - t0
+        if run.perturbation is not None:
+            row.update(_support_columns(describe_support(built.simulation, state)))
         result = built.simulation.run(state, built.brake, t0=0.0, follow="takeoff")
     except Exception as exc:  # noqa: BLE001 - any failure of one run is that run's result
         row["error"] = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
@@ -104,6 +114,12 @@ def execute(run: Run) -> dict[str, Any]:
     row["settle_wall_time_s"] = settle_s
     row["wall_time_s"] = time.perf_counter() - started
     return row
+
+
+def _support_columns(support) -> dict[str, Any]:
+    """``sim.support.Support`` as the row's ``support_*`` columns."""
+    return {"support_rocks": support.rocks, "support_ground": int(support.ground), "support_kind": support.kind,
+            "support_tilt_deg": support.tilt_deg, "support_depth_m": support.depth_m}
 
 
 def execute_task(runs: list[Run]) -> list[dict[str, Any]]:

@@ -1,0 +1,154 @@
+"""Sensitivity parts (issue 18): spots x pose draws x model draws, stored with what holds the
+rover, decomposed and reported."""
+
+import dataclasses
+import json
+import math
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+
+from hop_sim import cli
+from hop_sim.study import store, tasks
+from hop_sim.study.ensemble import UNCERTAINTY
+from hop_sim.study.spec import load_study
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+HOP = ROOT / "ros2_ws" / "install" / "hop_sim" / "lib" / "hop_sim" / "hop"
+TAKEOFF_YAML = ROOT / "config" / "takeoff.yaml"
+
+SMALL = f"""name: small_sensitivity
+config: {TAKEOFF_YAML}
+parts:
+  - name: spots
+    analysis: sensitivity
+    terrains: [rocks_5_6cm, rocks_11_12cm]
+    set: {{contact.friction_mu: 0.75}}
+    positions: {{random: 2, seed: 1}}
+    perturb: {{poses: 2, models: 2, seed: 4}}
+"""
+
+
+def _study(tmp_path: pathlib.Path, text: str = SMALL) -> pathlib.Path:
+    path = tmp_path / "s.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_each_spot_runs_the_configured_take_off_and_every_pose_with_every_model(tmp_path):
+    spec = load_study(_study(tmp_path))
+    assert len(spec.runs) == 2 * 2 * (1 + 2 * 2)
+    spots = {}
+    for run in spec.runs:
+        spots.setdefault((run.terrain, run.perturbation["spot"]), []).append(run)
+    assert len(spots) == 4
+    u = UNCERTAINTY
+    for runs in spots.values():
+        nominal = [r for r in runs if (r.perturbation["pose"], r.perturbation["model"]) == (0, 0)]
+        assert len(nominal) == 1 and nominal[0].perturbation["tilt_x_rad"] == 0.0
+        base = nominal[0].config
+        assert sorted((r.perturbation["pose"], r.perturbation["model"]) for r in runs) == \
+            [(0, 0)] + [(p, m) for p in (1, 2) for m in (1, 2)]
+        for r in runs:
+            assert abs(r.config["start.x_m"] - base["start.x_m"]) <= u.position_m
+            assert abs(r.config["start.y_m"] - base["start.y_m"]) <= u.position_m
+            assert abs(r.config["start.yaw_rad"] - base["start.yaw_rad"]) <= u.yaw_rad
+            assert max(abs(r.perturbation["tilt_x_rad"]), abs(r.perturbation["tilt_y_rad"])) <= u.tilt_rad
+            ratio = r.config["contact.youngs_modulus_pa"] / base["contact.youngs_modulus_pa"]
+            assert 1 / u.youngs_factor <= ratio <= u.youngs_factor
+            assert u.rtol_range[0] <= r.config["integrator.rtol"] <= u.rtol_range[1] or r is nominal[0]
+    # The models are the same at every spot; the poses are each spot's own.
+    by_model = {}
+    for run in spec.runs:
+        key = run.perturbation["model"]
+        by_model.setdefault(key, set()).add((run.config["contact.youngs_modulus_pa"], run.config["integrator.rtol"]))
+    assert all(len(values) == 1 for values in by_model.values())
+    poses = {(r.terrain, r.perturbation["spot"], r.perturbation["pose"]): r.config["start.x_m"] for r in spec.runs}
+    assert len(set(poses.values())) == len(poses)
+    # Reproducible, and another seed draws others.
+    assert [r.id for r in load_study(_study(tmp_path)).runs] == [r.id for r in spec.runs]
+    other = load_study(_study(tmp_path, SMALL.replace("seed: 4", "seed: 5")))
+    assert other.runs[0].id == spec.runs[0].id and other.runs[1].id != spec.runs[1].id
+
+
+@pytest.mark.parametrize("part, words", [
+    ("    analysis: sensitivity\n    positions: {random: 2}\n", "needs a perturb block"),
+    ("    analysis: positions\n    positions: {random: 2}\n    perturb: {poses: 2, models: 2}\n",
+     "perturb: only for analysis: sensitivity"),
+    ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {poses: 1, models: 2}\n", "poses"),
+    ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {models: 2}\n", "needs poses"),
+    ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {poses: 2, models: 2, tilt: 1}\n",
+     "unknown key 'tilt'"),
+    ("    analysis: sensitivity\n    perturb: {poses: 2, models: 2}\n", "needs positions"),
+    ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {poses: 2, models: 2}\n"
+     "    grid: {contact.friction_mu: [0.5, 0.6]}\n", "takes no grid"),
+    ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {poses: 2, models: 2}\n"
+     "    set: {gravity.model: point_mass, gravity.body: ryugu}\n", "uniform gravity only"),
+])
+def test_a_bad_sensitivity_part_is_a_one_line_error(tmp_path, capsys, part, words):
+    path = _study(tmp_path, f"name: s\nparts:\n  - name: p\n    terrains: [rocks_5_6cm]\n{part}")
+    assert cli.main(["study", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err, err
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sensitivity")
+    path = _study(folder)
+    out = folder / "out"
+    proc = subprocess.run([str(HOP), "study", str(path), "--out", str(out), "--workers", "2", "--json"],
+                          capture_output=True, text=True, timeout=600, start_new_session=True)
+    assert proc.returncode == 0, proc.stderr
+    with store.ResultStore(out / "results.sqlite") as db:
+        rows = db.rows()
+    return load_study(path), out, rows, json.loads(proc.stdout)
+
+
+def test_the_rows_hold_each_runs_draws_and_what_holds_the_rover(small_run):
+    spec, _out, rows, summary = small_run
+    assert (summary["finished"], summary["lost"]) == (20, 0)
+    by_id = {r.id: r for r in spec.runs}
+    for row in rows:
+        run = by_id[row["id"]]
+        assert row["ok"], row["error"]
+        assert {k: row[k] for k in store.PERTURBATION_COLUMNS} == run.perturbation
+        assert row["support_rocks"] >= 1 and row["support_kind"] and 0.0 <= row["support_tilt_deg"] < 45.0
+        assert 0.0 < row["support_depth_m"] < 2e-3
+
+
+def test_the_configured_run_is_the_take_off_of_its_configuration(small_run):
+    """Pose 0 and model 0 are the spot as configured: the take-off of the same configuration
+    run without a perturbation (as a positions part runs it) is the same to the bit."""
+    spec, _out, rows, _summary = small_run
+    row = next(r for r in rows if (r["pose"], r["model"]) == (0, 0))
+    run = next(r for r in spec.runs if r.id == row["id"])
+    plain = tasks.execute(dataclasses.replace(run, perturbation=None))
+    assert plain["v_h_m_s"] == row["v_h_m_s"] and plain["theta_h_rad"] == row["theta_h_rad"]
+
+
+def test_the_report_decomposes_the_spread_and_names_the_fragile_spots(small_run):
+    spec, out, rows, summary = small_run
+    numbers = summary["parts"]["spots"]
+    for preset in ("rocks_5_6cm", "rocks_11_12cm"):
+        entry = numbers["terrains"][preset]
+        assert entry["complete"] == 2
+        for name in ("v_h", "theta_h"):
+            assert sum(entry[name]["shares"].values()) == pytest.approx(1.0, abs=1e-9)
+            assert entry[name]["shares"]["terrain"] == pytest.approx(0.0, abs=1e-9)
+    pooled = numbers["pooled_v_h"]["shares"]
+    assert sum(pooled.values()) == pytest.approx(1.0, abs=1e-9) and pooled["terrain"] > 0.0
+    spots = numbers["fragile"]["spots"]
+    assert len(spots) == 4
+    for s in spots:
+        values = [r["v_h_m_s"] for r in rows if r["terrain"] == s["terrain"] and r["spot"] == s["spot"] and r["pose"]]
+        low, high = np.quantile(values, (0.05, 0.95))
+        assert (s["low"], s["high"]) == pytest.approx((low, high), rel=1e-12)
+        assert s["fragile"] == ((high - low) / s["nominal"] > 0.10)
+    report = (out / "report.md").read_text()
+    assert "Shares of the spread of v_h" in report and "Fragile spots" in report
+    assert "The position explains more than the rock size" in report
+    assert (out / "figures" / "spots_shares.png").stat().st_size > 10_000
+    assert not math.isnan(numbers["pooled_theta_h"]["shares"]["spot"])
