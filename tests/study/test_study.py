@@ -10,6 +10,7 @@ import signal
 import socket
 import sqlite3
 import subprocess
+import sys
 import time
 
 import numpy as np
@@ -397,3 +398,12 @@ def test_report_says_when_the_terrains_do_not_differ(tmp_path):
     mc = analyze(spec, rows, tmp_path)["parts"]["monte_carlo"]
     assert mc["claims"]["significant"] is False and mc["claims"]["angle_law"] is False
     assert mc["anova"]["p"] > 1e-3
+
+
+def test_the_fork_servers_warm_up_runs_both_take_offs():
+    """``study.warm`` (imported by the local workers' fork server) must not fail quietly: it
+    would leave every worker loading the compiled kernels at its first run."""
+    code = "import hop_sim.study.warm as w; print(w.SECONDS)"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert float(proc.stdout) > 0.0
