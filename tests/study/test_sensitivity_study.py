@@ -29,6 +29,13 @@ parts:
     positions: {{random: 2, seed: 1}}
     perturb: {{poses: 2, models: 2, seed: 4}}
 """
+TRIAL_PART = """  - name: trial
+    analysis: sensitivity
+    terrains: [rocks_5_6cm, rocks_11_12cm]
+    set: {contact.friction_mu: 0.75, brake.beta_rad_s2: 20.0}
+    positions: {random: 2, seed: 1}
+    perturb: {poses: 2, models: 2, seed: 4}
+"""
 
 
 def _study(tmp_path: pathlib.Path, text: str = SMALL) -> pathlib.Path:
@@ -97,7 +104,7 @@ def test_a_bad_sensitivity_part_is_a_one_line_error(tmp_path, capsys, part, word
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("sensitivity")
-    path = _study(folder)
+    path = _study(folder, SMALL + TRIAL_PART)
     out = folder / "out"
     proc = subprocess.run([str(HOP), "study", str(path), "--out", str(out), "--workers", "2", "--json"],
                           capture_output=True, text=True, timeout=600, start_new_session=True)
@@ -109,7 +116,7 @@ def small_run(tmp_path_factory):
 
 def test_the_rows_hold_each_runs_draws_and_what_holds_the_rover(small_run):
     spec, _out, rows, summary = small_run
-    assert (summary["finished"], summary["lost"]) == (20, 0)
+    assert (summary["finished"], summary["lost"]) == (40, 0)
     by_id = {r.id: r for r in spec.runs}
     for row in rows:
         run = by_id[row["id"]]
@@ -143,7 +150,8 @@ def test_the_report_decomposes_the_spread_and_names_the_fragile_spots(small_run)
     spots = numbers["fragile"]["spots"]
     assert len(spots) == 4
     for s in spots:
-        values = [r["v_h_m_s"] for r in rows if r["terrain"] == s["terrain"] and r["spot"] == s["spot"] and r["pose"]]
+        values = [r["v_h_m_s"] for r in rows if r["part"] == "spots" and r["terrain"] == s["terrain"]
+                  and r["spot"] == s["spot"] and r["pose"]]
         low, high = np.quantile(values, (0.05, 0.95))
         assert (s["low"], s["high"]) == pytest.approx((low, high), rel=1e-12)
         assert s["fragile"] == ((high - low) / s["nominal"] > 0.10)
@@ -152,3 +160,21 @@ def test_the_report_decomposes_the_spread_and_names_the_fragile_spots(small_run)
     assert "The position explains more than the rock size" in report
     assert (out / "figures" / "spots_shares.png").stat().st_size > 10_000
     assert not math.isnan(numbers["pooled_theta_h"]["shares"]["spot"])
+
+
+def test_the_report_asks_whether_the_trial_hops_k_holds_at_the_papers_beta(small_run):
+    _spec, out, rows, summary = small_run
+    report = (out / "report.md").read_text()
+    assert "The trial hop's k at the same spot (trial at beta = 20, spots at beta = 104.72" in report
+    table = report.split("The trial hop's k at the same spot")[1].split("\n\n")[2].splitlines()
+    last = table[-1].split("|")
+    assert last[1].strip() == "all" and int(last[2]) == 4
+    inside = 0
+    for terrain in ("rocks_5_6cm", "rocks_11_12cm"):
+        for spot in (0, 1):
+            def of(part, pose=None):
+                return [r["v_h_m_s"] / r["config"]["brake.beta_rad_s2"] for r in rows if r["part"] == part
+                        and r["terrain"] == terrain and r["spot"] == spot and (r["pose"] == 0) == (pose == 0)]
+            low, high = np.quantile(of("trial", pose=1), (0.05, 0.95))
+            inside += bool(low <= of("spots", pose=0)[0] <= high)
+    assert int(last[3]) == inside

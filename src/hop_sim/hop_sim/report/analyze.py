@@ -78,6 +78,7 @@ def _markdown(study, rows: list[dict], reports: dict[str, PartReport], outcome) 
               "what is compared.", ""]
     if any(part.analysis == "control" for part in study.parts):
         lines += control.summary(study, reports)
+    lines += sensitivity.summary(study, reports)
     for part in study.parts:
         lines += [f"## {part.name} ({part.analysis}: {', '.join(terrain_label(t) for t in part.terrains)})", ""]
         lines += reports[part.name].lines + [""]

@@ -12,6 +12,10 @@ pose draw with every model draw (``study.spec``). What it reports:
 - **Position against size, with the model's uncertainty in**: the paper's conclusion that the
   position explains more of v_h than the rock size (its eta^2 = 0.208) holds here if the
   spots' share exceeds the terrains', both now shares of a total that includes the model parts.
+- **The trial hop's k at the same spot** (``summary``, over two sensitivity parts at the same
+  spots and different brake rates): whether k = v_h / beta of the configured take-off at the
+  higher beta lies inside the band of k over the perturbed take-offs at the lower one (the
+  control strategy's trial hop), spot by spot.
 - **Fragile spots**: a spot whose perturbed take-offs' 5-95 % band of v_h (numpy's linear
   quantiles over its poses x models) is wider than ``FRAGILE_WIDTH`` of its configured v_h;
   tabulated by what holds the rover at the configured start (``sim.support``: the weakest
@@ -80,7 +84,8 @@ def sensitivity(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
     terrains = _spots(part, rows)
     complete = {t: [s for s in spots if s["complete"]] for t, spots in terrains.items()}
-    numbers: dict[str, Any] = {"runs_ok": len(rows), "fragile_width": FRAGILE_WIDTH, "terrains": {}}
+    numbers: dict[str, Any] = {"runs_ok": len(rows), "fragile_width": FRAGILE_WIDTH, "terrains": {},
+                               "beta_rad_s2": float(rows[0]["config"]["brake.beta_rad_s2"])}
     lines = [f"Per spot: the configured take-off and {part.perturb.poses} poses x {part.perturb.models} models "
              f"(seed {part.perturb.seed}; the uncertainty model of `hop_sim.study.ensemble`). Shares of the sum of "
              "squares (`hop_sim.report.variance`); model: the model draws with their interactions with terrain and "
@@ -199,3 +204,46 @@ def _figure(part, rows, table, complete, folder: pathlib.Path) -> list[str]:
     b.legend(fontsize=7)
     caption(fig, part, rows)
     return save(fig, folder, f"{part.name}_shares")
+
+
+def summary(study, reports: dict[str, PartReport]) -> list[str]:
+    """Each pair of the study's sensitivity parts at the same spots and different beta: does the
+    lower beta's band of k = v_h / beta hold the higher beta's configured k, spot by spot?"""
+    parts = [p for p in study.parts if p.analysis == "sensitivity" and reports[p.name].numbers.get("fragile")]
+    lines: list[str] = []
+    for i, low in enumerate(parts):
+        for high in parts[i + 1:]:
+            a, b = reports[low.name].numbers, reports[high.name].numbers
+            if a["beta_rad_s2"] > b["beta_rad_s2"]:
+                (low, a), (high, b) = (high, b), (low, a)
+            if a["beta_rad_s2"] == b["beta_rad_s2"]:
+                continue
+            lines += _k_lines(low.name, a, high.name, b)
+    return lines
+
+
+def _k_lines(low: str, a: dict, high: str, b: dict) -> list[str]:
+    """The k comparison of part ``low`` (lower beta) against part ``high``."""
+    def place(spot):
+        return spot["terrain"], round(spot["x_m"], 9), round(spot["y_m"], 9)
+
+    trial = {place(s): s for s in a["fragile"]["spots"]}
+    pairs = [(trial[place(s)], s) for s in b["fragile"]["spots"] if place(s) in trial]
+    if not pairs:
+        return []
+    beta_a, beta_b = a["beta_rad_s2"], b["beta_rad_s2"]
+    by_terrain: dict[str, list[tuple[bool, float]]] = {}
+    for t, r in pairs:
+        k_real = r["nominal"] / beta_b
+        inside = t["low"] / beta_a <= k_real <= t["high"] / beta_a
+        by_terrain.setdefault(t["terrain"], []).append((inside, k_real / (t["nominal"] / beta_a)))
+    lines = [f"## The trial hop's k at the same spot ({low} at beta = {beta_a:g}, {high} at beta = {beta_b:g} rad/s^2)",
+             "", f"k = v_h / beta of the configured take-off at beta = {beta_b:g} against the 5-95 % band of k over the "
+             f"perturbed take-offs at beta = {beta_a:g}, at the same spots:", "",
+             "| terrain | spots | inside the band | median k ratio (real / trial) | range |", "|---|---|---|---|---|"]
+    everything = [x for v in by_terrain.values() for x in v]
+    for label, mine in [*((terrain_label(t), v) for t, v in by_terrain.items()), ("all", everything)]:
+        ratios = [x[1] for x in mine]
+        lines.append(f"| {label} | {len(mine)} | {sum(x[0] for x in mine)} | {float(np.median(ratios)):.3f} | "
+                     f"{min(ratios):.3f} .. {max(ratios):.3f} |")
+    return lines + [""]
