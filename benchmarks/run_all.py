@@ -9,7 +9,7 @@ benchmark measures, it does not gate), 1 if an entry failed to run. Wall times a
 machine's, with whatever else it is running.
 
 Entries: ``takeoff`` (bench_takeoff.py), ``placement`` (bench_settle.py), ``contact``
-(bench_terrain.py), ``study`` (bench_study.py: the paper's study whole, about 1-2 minutes, and
+(bench_terrain.py), ``study`` (``hop study`` on the paper's study whole, start to exit, about 30 s, and
 the floor its rows imply), ``mujoco`` (bench_mujoco.py; needs ``benchmarks/requirements.txt``),
 ``cluster`` (bench_cluster.py), ``ensemble`` (bench_ensemble.py: 32 perturbed take-offs on the
 11-12 cm rocks, the pool's start included). Not here, because no short version says anything: the soak
@@ -104,30 +104,32 @@ def contact() -> list[dict]:
 
 
 def study() -> list[dict]:
-    """``paper.yaml`` whole, as ``make study`` runs it (local cluster, figures and report); and
-    the floor its rows imply: the runs' own work (rhs evaluations times the cost of one, plus
-    placement) spread over the workers, with no integrator, scheduler or analysis overhead."""
-    import warnings
+    """``paper.yaml`` whole, as ``make study`` runs it: ``hop study`` as a command (a fresh
+    process, its imports, the local cluster, the runs, figures and report), timed from start to
+    exit; and the floor its rows imply: the runs' own work (rhs evaluations times the cost of
+    one, plus placement) spread over the workers, with no integrator, scheduler or analysis
+    overhead."""
+    import subprocess
 
-    from hop_sim.study.pipeline import run_and_report
     from hop_sim.study.runner import default_workers
-    from hop_sim.study.spec import load_study
+    from hop_sim.study.store import ResultStore
 
-    spec = load_study(ROOT / "config" / "studies" / "paper.yaml")
     out = pathlib.Path(tempfile.mkdtemp(prefix="bench_all_study_"))
-    started = time.perf_counter()
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            report = run_and_report(spec, out, progress=False)
+        started = time.perf_counter()
+        proc = subprocess.run(["hop", "study", str(ROOT / "config" / "studies" / "paper.yaml"), "--out", str(out / "o"),
+                               "--json"], capture_output=True, text=True, timeout=1800)
+        wall = time.perf_counter() - started
+        if proc.returncode != 0:
+            raise RuntimeError(f"hop study failed: {proc.stderr.strip().splitlines()[-1:]}")
+        with ResultStore(out / "o" / "results.sqlite") as db:
+            rows = db.rows()
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    wall = time.perf_counter() - started
-    rows = report.rows
     per_eval = _rhs_cost_us()
     floor = sum(r["rhs_evaluations"] * per_eval[r["terrain"]] * 1e-6 + r["settle_wall_time_s"]
                 for r in rows if r.get("rhs_evaluations")) / default_workers()
-    return [figure(f"paper study, {len(spec.runs)} take-offs, figures and report", wall, "s", "<= 30", wall <= 30.0),
+    return [figure(f"paper study, {len(rows)} take-offs: hop study, start to exit", wall, "s", "<= 30", wall <= 30.0),
             figure("  its floor: (rhs x cost + placement) / workers", floor, "s"),
             figure("  runs' mean wall time, seen by the workers", statistics.fmean(r["wall_time_s"] for r in rows) * 1e3,
                    "ms"),
