@@ -23,12 +23,12 @@ from scipy.spatial import ConvexHull, QhullError
 from hop_sim.config import is_number
 from hop_sim.errors import ConfigError
 from hop_sim.model.attitude import _quat_product, _rotation, quat_from_rotvec, quat_multiply, rotation_matrix
-from hop_sim.model.geometry import unit
 from hop_sim.model.separation import gap_of
-from hop_sim.sim.ballistic import effective_acceleration
 from hop_sim.sim.dopri import placed
 from hop_sim.sim.dynamics import STATE_SIZE, at_rest
 from hop_sim.sim.hop import HopSimulation
+from hop_sim.sim.placement_kernels import (MISSING, NO_HEIGHT, PRESSED, balance_columns, pivot_line, pressed_height,
+                                          static_residual)
 
 __all__ = ["REST_TESTS", "coulomb_balance", "placed_state", "settled_state"]
 
@@ -65,6 +65,13 @@ _UP = np.array([0.0, 0.0, 1.0])
 # the balance found must match the weight (relative to it, moments to it times the hull radius).
 _CONE_EDGES = 16
 _BALANCE_TOL = 1e-6
+_CONE_COS = np.cos(2.0 * math.pi * np.arange(_CONE_EDGES) / _CONE_EDGES)
+_CONE_SIN = np.sin(2.0 * math.pi * np.arange(_CONE_EDGES) / _CONE_EDGES)
+# The compiled `_pressed`: brentq's defaults (relative tolerance, iterations) and how many
+# times it starts again after the Python route has built a rock it found missing.
+_BRENTQ_RTOL = 4.0 * float(np.finfo(float).eps)
+_BRENTQ_ITERATIONS = 100
+_BUILD_TRIES = 8
 
 
 def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0.0, *,
@@ -149,23 +156,15 @@ def coulomb_balance(sim: HopSimulation, state: NDArray[np.float64]) -> float | N
     elements = sim.terrain.elements(sim.placed_hull(state), outlined=True)
     if len(elements) == 0:
         return None
-    weight = sim.model.mass_kg * effective_acceleration(sim.gravity, state[0:3])
+    weight = sim.model.mass_kg * _felt(sim.gravity, state[0:3])
     scale = float(np.linalg.norm(weight))
     if scale == 0.0:
         return 0.0
-    corners = np.concatenate([elements.cell(k) for k in range(len(elements))])
-    normals = np.repeat(elements.normals, elements.cell_count, axis=0)
-    side = np.cross(normals, np.where(np.abs(normals[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]]))
-    side /= np.linalg.norm(side, axis=1)[:, None]
-    other = np.cross(normals, side)
-    phi = 2.0 * math.pi * np.arange(_CONE_EDGES) / _CONE_EDGES
-    mu = sim.contact.friction_mu
-    # edges[i, j]: corner i's j-th pyramid edge, normal plus mu times a tangent direction.
-    edges = normals[:, None, :] + mu * (np.cos(phi)[None, :, None] * side[:, None, :]
-                                        + np.sin(phi)[None, :, None] * other[:, None, :])
-    arms = np.broadcast_to((corners - state[0:3])[:, None, :], edges.shape)
-    # Unknowns: the edges' weights, in units of the weight; rows: force, then moment / radius.
-    a_eq = np.concatenate([edges, np.cross(arms, edges) / sim.hull_radius_m], axis=2).reshape(-1, 6).T
+    # Unknowns: the edges' weights, in units of the weight; rows: force, then moment / radius
+    # (compiled: ``placement_kernels.balance_columns``, corner by corner, edge by edge).
+    a_eq = balance_columns(elements.cells, elements.cell_count.astype(np.int64), elements.normals,
+                           np.ascontiguousarray(state[0:3], dtype=float), _CONE_COS, _CONE_SIN,
+                           float(sim.contact.friction_mu), float(sim.hull_radius_m)).T
     b_eq = np.concatenate([-weight / scale, np.zeros(3)])
     try:
         weights = nnls(a_eq, b_eq)[0]
@@ -250,7 +249,8 @@ def _tip_to_rest(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.f
     grow = 1.0 + _PROBE_DEPTH_M / float(sim.hull.offsets.min())
     probe = sim.hull.scaled(grow)
     for _ in range(_PIVOTS):
-        supports = sim.terrain.contact_points(probe.transformed(rotation_matrix(state[6:10]), state[0:3]))
+        # ``moved``: ``transformed`` without its checks, for the rotation of a quaternion.
+        supports = sim.terrain.contact_points(probe.moved(rotation_matrix(state[6:10]), state[0:3]))
         if len(supports) == 0:
             return None
         pivot = _pivot(state[0:3], supports)
@@ -261,7 +261,7 @@ def _tip_to_rest(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.f
         lifted = state.copy()
         lifted[2] += _PIVOT_LIFT_M
         arm = lifted[0:3] - point
-        reach = float(np.linalg.norm(np.cross(hull_vertices @ rotation_matrix(lifted[6:10]).T + arm, axis),
+        reach = float(np.linalg.norm(_cross_rows(hull_vertices @ rotation_matrix(lifted[6:10]).T + arm, axis),
                                      axis=1).max())
         phi = _turn_to_contact(lifted, point, axis, reach, hull_vertices, arguments, _PIVOT_STEP_RAD,
                                _PIVOT_MAX_RAD, _PIVOT_TOL_M)
@@ -269,6 +269,16 @@ def _tip_to_rest(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.f
             return None
         state = _turned(phi, axis, point, lifted)
     return None
+
+
+def _cross_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``np.cross(a, b)`` of the rows of ``a`` (n, 3) with ``b`` (3,), term for term, without its
+    generic broadcasting."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[2] - a[:, 2] * b[1]
+    out[:, 1] = a[:, 2] * b[0] - a[:, 0] * b[2]
+    out[:, 2] = a[:, 0] * b[1] - a[:, 1] * b[0]
+    return out
 
 
 @nb.njit(cache=True, nogil=True)
@@ -319,43 +329,12 @@ def _pivot(com: NDArray[np.float64], supports: NDArray[np.float64]):
     """``None`` if ``com`` is over the convex hull of ``supports`` (k, 3) seen from above;
     else ``(point, unit axis)``: the line through the hull's nearest point to ``com`` about
     which gravity (along -z) turns the rover, along the hull edge there or, at a hull corner,
-    horizontal and square to the corner-to-``com`` direction."""
-    xy = supports[:, :2]
-    c = com[:2]
-    ring = _ring(xy)
-    if len(ring) >= 3:
-        a, b = xy[ring], xy[np.roll(ring, -1)]
-        edge = b - a
-        rel = c - a
-        inside = (edge[:, 0] * rel[:, 1] - edge[:, 1] * rel[:, 0]) / np.linalg.norm(edge, axis=1)
-        if inside.min() > _PIVOT_TOL_M:
-            return None
-    elif len(ring) == 1:
-        ring = np.repeat(ring, 2)
-    ends = supports[ring], supports[np.roll(ring, -1)]
-    best = (math.inf, None)
-    for p, q in zip(*ends):
-        d = q[:2] - p[:2]
-        length2 = float(d @ d)
-        t = 0.0 if length2 == 0.0 else min(max(float((c - p[:2]) @ d) / length2, 0.0), 1.0)
-        near = p[:2] + t * d
-        dist = float(np.hypot(*(c - near)))
-        if dist < best[0]:
-            best = (dist, (p, q, t))
-    p, q, t = best[1]
-    if 0.0 < t < 1.0:
-        axis = unit(q - p)
-        point = p
-    else:
-        point = p if t == 0.0 else q
-        away = np.array([c[0] - point[0], c[1] - point[1], 0.0])
-        axis = np.cross(_UP, away)
-        size = np.linalg.norm(axis)
-        axis = axis / size if size > 0.0 else np.array([1.0, 0.0, 0.0])
-    # Turn the way that lowers the centre of mass: d(com_z)/dphi = (axis x (com - point))_z < 0.
-    if np.cross(axis, com - point)[2] > 0.0:
-        axis = -axis
-    return point, axis
+    horizontal and square to the corner-to-``com`` direction (the first such edge along the
+    hull's ring, ``_ring``, where two are as near; compiled: ``placement_kernels.pivot_line``)."""
+    supports = np.ascontiguousarray(supports, dtype=float)
+    ring = np.ascontiguousarray(_ring(supports[:, :2]), dtype=np.int64)
+    turns, point, axis = pivot_line(supports, ring, np.ascontiguousarray(com, dtype=float), _PIVOT_TOL_M)
+    return (point, axis) if turns else None
 
 
 def _ring(xy: NDArray[np.float64]) -> NDArray[np.intp]:
@@ -381,7 +360,7 @@ def _static_pose(sim: HopSimulation, rest: NDArray[np.float64]) -> NDArray[np.fl
     friction) to where the spring forces of the elements (eq. 8; with no motion, damping and
     friction vanish) balance the weight and exert no tilting moment. ``rest`` itself if that
     pose is not found nearby or no longer touches the terrain."""
-    weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, rest[0:3])[2])
+    weight = sim.model.mass_kg * float(_felt(sim.gravity, rest[0:3])[2])
     scale = abs(weight)
     rot = rest[6:10].copy()
 
@@ -391,8 +370,19 @@ def _static_pose(sim: HopSimulation, rest: NDArray[np.float64]) -> NDArray[np.fl
         out[6:10] = quat_multiply(quat_from_rotvec([p[1] * _TILT_STEP_RAD, p[2] * _TILT_STEP_RAD, 0.0]), rot)
         return at_rest(out, sim.gravity)
 
+    # The pose and the residual in one compiled call (``placement_kernels.static_residual``),
+    # the same numbers as the Python route, which builds a rock not built yet.
+    wrench = [_wrench_arguments(sim)]
+    still, spin = np.ascontiguousarray(rest, dtype=float), _spin(sim)
+
     def residual(p):
+        if wrench[0] is not None:
+            out = static_residual(p, still, rot, spin, weight, sim.hull_radius_m, _HEIGHT_STEP_M, _TILT_STEP_RAD,
+                                  wrench[0])
+            if out.shape[0]:
+                return out
         force, moment = _spring_wrench(sim, pose(p))
+        wrench[0] = _wrench_arguments(sim)
         return [(force[2] + weight) / scale, moment[0] / (scale * sim.hull_radius_m),
                 moment[1] / (scale * sim.hull_radius_m)]
 
@@ -415,9 +405,26 @@ def _pressed(sim: HopSimulation, state: NDArray[np.float64]) -> NDArray[np.float
     """``state`` at rest (``dynamics.at_rest``) moved along z, attitude held, to where the
     vertical load of the springs (eq. 8) carries the weight (it grows with the depth); ``None``
     if no such height is found within 2^60 nm of it."""
-    weight = sim.model.mass_kg * float(effective_acceleration(sim.gravity, state[0:3])[2])
+    weight = sim.model.mass_kg * float(_felt(sim.gravity, state[0:3])[2])
 
     still = at_rest(state, sim.gravity)
+    # Compiled (``placement_kernels.pressed_height``: the same search and brentq's steps), and
+    # where a rock is not built yet, once more after the Python route has built it there.
+    wrench, spin = _wrench_arguments(sim), _spin(sim)
+    for _ in range(_BUILD_TRIES if wrench is not None else 0):
+        outcome, dz = pressed_height(still, spin, weight, wrench, 1e-9, 60, 1e-12, _BRENTQ_RTOL, _BRENTQ_ITERATIONS)
+        if outcome == PRESSED:
+            out = still.copy()
+            out[2] += dz
+            return out
+        if outcome == NO_HEIGHT:
+            return None
+        if outcome != MISSING:
+            break
+        moved = still.copy()
+        moved[2] += dz
+        _spring_wrench(sim, moved)
+        wrench = _wrench_arguments(sim)
 
     def lift(dz):
         moved = still.copy()
@@ -442,3 +449,25 @@ def _spring_wrench(sim: HopSimulation, still: NDArray[np.float64]):
     the frame in ``still``: the springs of eq. 8 alone (no motion, so no damping or friction),
     in the integrator's one compiled call (``terrain.wrench``)."""
     return sim.terrain.wrench(sim.hull, still, sim.contact, sim.gravity.spin_rad_s)
+
+
+def _wrench_arguments(sim: HopSimulation) -> tuple | None:
+    """The arguments of ``contact.terrain_wrench`` after the state and the spin for the rover of
+    ``sim`` (``Terrain.wrench_arguments``: the rocks built so far); ``None`` for a terrain
+    without them (the Python route, ``_spring_wrench``, throughout)."""
+    arguments = getattr(sim.terrain, "wrench_arguments", None)
+    return None if arguments is None else arguments(sim.hull, sim.contact)
+
+
+def _felt(gravity, r: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``ballistic.effective_acceleration(gravity, r)``, its cross products term for term as
+    ``np.cross`` takes them, on floats (``np.cross`` costs ~15 us on two 3-vectors)."""
+    r = np.asarray(r, dtype=float)
+    w0, w1, w2 = np.asarray(gravity.spin_rad_s, dtype=float).tolist()
+    d0, d1, d2 = (r - gravity.center_m).tolist()
+    l0, l1, l2 = w1 * d2 - w2 * d1, w2 * d0 - w0 * d2, w0 * d1 - w1 * d0
+    return gravity.acceleration(r) - np.array([w1 * l2 - w2 * l1, w2 * l0 - w0 * l2, w0 * l1 - w1 * l0])
+
+
+def _spin(sim: HopSimulation) -> NDArray[np.float64]:
+    return np.array(sim.gravity.spin_rad_s, dtype=float)
