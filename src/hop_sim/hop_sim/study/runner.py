@@ -119,10 +119,13 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     # The scheduler serves its health and metrics routes over HTTP even without a dashboard, by
     # default on port 8787: on 127.0.0.1 and a free port instead, so that two studies never clash.
+    # Workers log only what is critical: when the cluster closes at the end of a long study, a
+    # worker's heartbeat can find the scheduler gone and log its traceback (seen after 2,520 runs
+    # on a loaded machine); a worker that is lost mid-study is reported by run_study itself.
     with dask.config.set({"distributed.worker.multiprocessing-method": "forkserver"}):
         _preload_forkserver()
         with LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                          host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR,
+                          host="127.0.0.1", dashboard_address=None, silence_logs=logging.CRITICAL,
                           scheduler_kwargs=LOOPBACK_HTTP) as cluster, Client(cluster) as client:
             yield client
 
