@@ -102,6 +102,40 @@ def test_aimed_at_the_rest_point_the_model_predicts_it_with_a_band(stack, proces
     assert not bogus["success"] and "aim = 'roll': must be touchdown or rest" in bogus["reason"]
 
 
+def test_a_plan_with_an_ensemble_reports_its_band_and_a_bad_size_is_refused(stack, processes):
+    # Flat ground, 1 m: 8 perturbed models (Young's modulus, damping, v_eps, rtol, tilt), each
+    # corrected by the trial, at the planned beta to the first touchdown (strategy.prediction_band;
+    # 8 members cost about 0.2 s on flat ground). The model's own distance for the paper's plan
+    # is a few % short of the target (eq. 31's flat-ground parabola); for the model's plan it is
+    # the target. The default request (ensemble 0) computes no band; 1 and 65 are refused.
+    paper, model, default, one, many = _client(stack, processes, "plan", "1.0", "ensemble", "8",
+                                               "plan", "1.0", "using", "model", "ensemble", "8", "plan", "1.0",
+                                               "plan", "1.0", "ensemble", "1", "plan", "1.0", "ensemble", "65")
+    for reply in (paper, model):
+        assert reply["success"], reply["reason"]
+        for name in ("distance", "v_h", "theta_h"):
+            low, high = reply[f"predicted_{name}_band"]
+            assert math.isfinite(low) and math.isfinite(high) and low <= high, (name, low, high)
+        low, high = reply["predicted_distance_band"]
+        assert low <= reply["predicted_distance"] <= high
+        assert reply["predicted_distance"] == pytest.approx(1.0, rel=0.1) and high - low < 0.15
+        # The plan starts where the trial came to rest: settled by the simulator's test, still
+        # rocking (4e-4 rad/s), which the members' contact answers each its way; so v_h's band is
+        # wider than from a true rest (measured: -1.8 .. +2.6 % of eq. 31's v_h; from rest
+        # +-0.5 %, tests/control/test_prediction_band.py), theta_h's within 0.3 deg.
+        low, high = reply["predicted_v_h_band"]
+        assert low == pytest.approx(reply["predicted_v_h"], rel=0.05) and high == pytest.approx(low, rel=0.06)
+        low, high = reply["predicted_theta_h_band"]
+        assert abs(low - reply["predicted_theta_h"]) < math.radians(0.5) and high - low < math.radians(0.5)
+    assert paper["trial_hop_performed"] and not model["trial_hop_performed"]
+    assert model["predicted_distance"] == pytest.approx(1.0, rel=0.01)
+    assert default["success"] and default["predicted_distance"] == "nan"
+    assert all(default[f"predicted_{name}_band"] == ["nan", "nan"] for name in ("distance", "v_h", "theta_h"))
+    for bad, size in ((one, 1), (many, 65)):
+        assert not bad["success"] and bad["reason"] == f"ensemble = {size}: must be 0 (no band) or 2 .. 64 members"
+        assert bad["predicted_distance"] == "nan" and bad["predicted_v_h_band"] == ["nan", "nan"]
+
+
 def test_bad_requests_answer_false_with_a_reason_and_the_node_keeps_serving(stack, processes):
     replies = _client(stack, processes, "plan", "-1", "plan", "nan", "plan", "inf", "plan", "1e9",
                       "method", "bogus", "plan", "5e-324", "plan", "0.5")

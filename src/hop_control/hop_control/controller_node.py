@@ -20,6 +20,12 @@ ensemble of perturbed models (``strategy.RestUncertainty``) puts its median rest
 target (``strategy.rest_predictor``, ``strategy.plan_rest``), and the response gives that median
 rest point with the ensemble's 5-95 % band of the distance. With ``execute`` it commands the
 real hop and reports its first-touchdown distance and, when it came to rest, its rest distance.
+The request's ``ensemble`` (0: none) asks for a band on the prediction, for any method and aim:
+``strategy.prediction_band`` runs the model and that many perturbed models of it (2 .. 64;
+``hop_sim.sim.uncertainty``: Young's modulus, damping, v_eps, rtol, the ground's tilt; seed
+``strategy.BAND_SEED``), each corrected by the trial and followed from the rover's state at the
+planned beta to its first touchdown; the response gives the model's distance and the members'
+5-95 % quantiles of distance, v_h and theta_h.
 A request it
 cannot meet comes back with success = false and the reason, and the node keeps serving. The
 studies play the same functions on the simulation directly (``strategy.play``).
@@ -72,6 +78,9 @@ from hop_sim.ros import standard
 from hop_sim.ros.names import EXECUTE_HOP, GET_ENTITY_STATE, HOP_TO, PLAN_HOP
 from hop_sim.ros.node import reject_unknown_parameters, run_node
 
+#: The response's prediction band (request ``ensemble``): NaN unless asked and computed.
+BAND_FIELDS = ("predicted_distance", "predicted_distance_low", "predicted_distance_high", "predicted_v_h_low",
+               "predicted_v_h_high", "predicted_theta_h_low", "predicted_theta_h_high")
 GRAVITY_KEYS = ("gravity.model", "gravity.body", "gravity.gm_m3_s2", "gravity.radius_m",
                 "gravity.spin_period_s", "gravity.latitude_deg")
 
@@ -183,15 +192,19 @@ class ControllerNode(Node):
         response.predicted_rest_distance = math.nan
         response.predicted_rest_distance_low = response.predicted_rest_distance_high = math.nan
         response.predicted_rest.x = response.predicted_rest.y = response.predicted_rest.z = math.nan
+        for name in BAND_FIELDS:
+            setattr(response, name, math.nan)
         if not self._serve_lock.acquire(blocking=False):
             response.success, response.reason = False, f"busy with another {PLAN_HOP} request"
             return response
         try:
             method = request.method or self.settings.method
             self.get_logger().info(f"{PLAN_HOP}: {request.target_distance!r} m by {method}"
-                                   f"{', executing' if request.execute else ''}")
+                                   f"{', executing' if request.execute else ''}"
+                                   f"{f', band of {request.ensemble}' if request.ensemble else ''}")
             strategy.check_request(method, request.target_distance)
             aim = strategy.check_aim(request.aim, method)
+            members = strategy.check_ensemble(request.ensemble, self.model.simulation.gravity)
             x, y, quaternion = self._pose()
             pair, sign, heading = choose_direction_for(request.heading, quaternion)
             if strategy.needs_trial(self.calibration, x, y, self.settings):
@@ -205,8 +218,9 @@ class ControllerNode(Node):
                 # the pair that hops along the heading is chosen again there.
                 x, y, quaternion = self._pose()
                 pair, sign, heading = choose_direction_for(request.heading, quaternion)
+            state = self._state() if method == "model" or members else None
+            predict = None
             if method == "model":
-                state = self._state()
                 predict = strategy.model_predictor(self.model.simulation, state, pair, sign, self.settings,
                                                    self.calibration, trial=self._trial)
                 if aim == "rest":
@@ -225,6 +239,10 @@ class ControllerNode(Node):
             response.beta, response.k = plan.beta_rad_s2, self.calibration.k_m_s
             response.predicted_v_h, response.predicted_theta_h = plan.v_h_m_s, plan.theta_h_rad
             response.predicted_flight_time, response.planned_heading = plan.flight_time_s, heading
+            if members:
+                self._band(response, strategy.prediction_band(
+                    self.model.simulation, state, pair, sign, self.settings, self.calibration, plan.beta_rad_s2,
+                    members, trial=self._trial, predict=predict))
             if request.execute:
                 real = self._hop(pair, sign, plan.beta_rad_s2)
                 response.achieved_distance = real.touchdown.distance
@@ -236,6 +254,15 @@ class ControllerNode(Node):
         finally:
             self._serve_lock.release()
         return response
+
+    @staticmethod
+    def _band(response: PlanHop.Response, band: strategy.PredictionBand) -> None:
+        """The band's central distance and its 5-95 % quantiles into ``response``."""
+        if band.central is not None:
+            response.predicted_distance = band.central.distance_m
+        response.predicted_distance_low, response.predicted_distance_high = band.band("distance_m")
+        response.predicted_v_h_low, response.predicted_v_h_high = band.band("v_h_m_s")
+        response.predicted_theta_h_low, response.predicted_theta_h_high = band.band("theta_h_rad")
 
     def _landed(self, pair: str, sign: float, beta: float) -> strategy.Landed:
         """A hop commanded through the simulator, as ``strategy.traverse`` takes it."""

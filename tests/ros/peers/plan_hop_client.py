@@ -1,8 +1,9 @@
 """A separate ROS 2 process for the node tests; prints one JSON line per step.
 
-    plan_hop_client.py plan D [execute] [using NAME] ... | method NAME | takeoffs | graph
+    plan_hop_client.py plan D [execute] [using NAME] [aim AIM] [ensemble N] ... | method NAME | takeoffs | graph
 
-`plan D [execute] [using NAME]`: call /plan_hop with target D (m), with planner NAME if given;
+`plan D [execute] [using NAME] [aim AIM] [ensemble N]`: call /plan_hop with target D (m), with
+planner NAME, aim AIM and a band of N members if given;
 `method NAME`: call with target 1 m and that method; `takeoffs`: subscribe to /hop/takeoff
 (transient_local) and report what arrives within 5 s; `graph`: wait until each simulator
 topic has a publisher, then report the publishers' reliability and durability per topic and
@@ -56,7 +57,11 @@ def call(node: Node, client, request: PlanHop.Request) -> dict:
             "predicted_rest_distance": _nan_safe(r.predicted_rest_distance),
             "predicted_rest_band": [_nan_safe(r.predicted_rest_distance_low), _nan_safe(r.predicted_rest_distance_high)],
             "predicted_rest": [_nan_safe(r.predicted_rest.x), _nan_safe(r.predicted_rest.y)],
-            "achieved_rest_distance": _nan_safe(r.achieved_rest_distance)}
+            "achieved_rest_distance": _nan_safe(r.achieved_rest_distance),
+            "predicted_distance": _nan_safe(r.predicted_distance),
+            "predicted_distance_band": [_nan_safe(r.predicted_distance_low), _nan_safe(r.predicted_distance_high)],
+            "predicted_v_h_band": [_nan_safe(r.predicted_v_h_low), _nan_safe(r.predicted_v_h_high)],
+            "predicted_theta_h_band": [_nan_safe(r.predicted_theta_h_low), _nan_safe(r.predicted_theta_h_high)]}
 
 
 def main(argv: list[str]) -> None:
@@ -94,6 +99,9 @@ def main(argv: list[str]) -> None:
                     i += 2
                 if i < len(argv) and argv[i] == "aim":
                     request.aim = argv[i + 1]
+                    i += 2
+                if i < len(argv) and argv[i] == "ensemble":
+                    request.ensemble = int(argv[i + 1])
                     i += 2
             elif word == "method":
                 request = PlanHop.Request(target_distance=1.0, method=argv[i + 1])

@@ -47,7 +47,7 @@ The uncertainty model: each member is the planner's model with three contact par
 rover cannot measure on board multiplied by factors drawn log-uniformly and independently:
 the friction coefficient ``contact.friction_mu`` in 1/1.2 .. 1.2, the damping
 ``contact.damping_n_s_m3`` in 1/1.5 .. 1.5 and the regularisation speed ``contact.v_eps_m_s``
-in 1/2 .. 2 (the bands of the take-off ensemble, ``hop_sim.study.ensemble``, with friction
+in 1/2 .. 2 (the bands of the take-off ensemble, ``hop_sim.sim.uncertainty``, with friction
 added: it decides how far the rover rolls). None of them moves a resting state (zero velocity),
 so every member starts from the rover's state as it is. Each member is corrected by the trial
 hop as the model planner corrects its single model (``strategy.model_predictor``): the member's
@@ -66,6 +66,19 @@ first touchdown's distance, smoothly, while each member's rest does not. The mod
 the first touchdown at the target, the ensemble at that beta gives a median rest, and the aim is
 scaled by target / median; a few rounds of that, and the plan whose median came nearest is the
 one reported. Distances are horizontal, from the take-off point, as the first touchdown's.
+
+The band of a prediction (``prediction_band``; ``/plan_hop``'s ``ensemble``, any method and
+aim): the hop at the planned beta, to its first touchdown, by the model corrected by the trial
+(as ``model_predictor``: for ``model`` the distance it aimed, for ``paper`` and ``shooting`` the
+model's opinion of their plan) and by N perturbed models of it, each corrected by its own trial
+the same way. The perturbations are the issue-18 uncertainty model (``hop_sim.sim.uncertainty``,
+member i drawn as member i of ``hop takeoff --ensemble`` with the same seed): Young's modulus,
+damping, v_eps, rtol and the ground's tilt, not the start moves (the rover's state is measured;
+a member's other Young's modulus sinks the resting rover by a fraction of its nanometre-deep
+rest). The band is the 5 % and 95 % quantiles over the members that touched down. On flat
+ground the trial's correction leaves v_h within about 0.5 % (what differs is how far v_h is
+from proportional to beta), theta_h within 0.05 deg (the tilt) and the distance within 1.5 %
+(64 members; tests/control/test_prediction_band.py).
 """
 
 from __future__ import annotations
@@ -80,9 +93,11 @@ import numpy as np
 from hop_sim.control import planner
 from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction_for
 from hop_sim.control.settings import Settings
+from hop_sim.errors import ConfigError
 from hop_sim.model.flywheel import BrakeCommand
-from hop_sim.model.gravity import GravityModel
+from hop_sim.model.gravity import GravityModel, UniformGravity
 from hop_sim.sim.hop import HopResult, HopSimulation
+from hop_sim.sim.uncertainty import UNCERTAINTY, Uncertainty, draws, perturbed
 
 METHODS = ("flat", "paper", "repeated", "shooting", "model", "model_rest")
 
@@ -356,6 +371,75 @@ def check_aim(aim: str, method: str) -> str:
     if aim == "rest" and method != "model":
         raise PlanError(f"aim = 'rest' needs method = 'model' (the rest is predicted by the model), not {method!r}")
     return aim
+
+
+# --- the band of a prediction (/plan_hop's ensemble) -------------------------------------------
+
+#: ``/plan_hop``'s ``ensemble``: 0 (no band) or from 2 to this many members.
+MAX_BAND_MEMBERS = 64
+#: The node's bands draw member i from ``default_rng([BAND_SEED, i])``.
+BAND_SEED = 0
+
+
+def check_ensemble(members: int, gravity: GravityModel | None = None) -> int:
+    """A request's band size: 0 (no band) or 2 .. ``MAX_BAND_MEMBERS``, a band only in the
+    model's uniform ``gravity`` (its members tilt it); raises PlanError, before any hop."""
+    if members != 0 and not 2 <= members <= MAX_BAND_MEMBERS:
+        raise PlanError(f"ensemble = {members!r}: must be 0 (no band) or 2 .. {MAX_BAND_MEMBERS} members")
+    if members and gravity is not None and not isinstance(gravity, UniformGravity):
+        raise PlanError(f"ensemble = {members}: the band tilts the model's gravity, which must be uniform "
+                        "(model_config's gravity.model = uniform)")
+    return int(members)
+
+
+@dataclass(frozen=True)
+class PredictionBand:
+    """The hop at ``beta_rad_s2`` to its first touchdown as the model predicts it (``central``)
+    and as each member does (``members``, in the order drawn); ``None``: that model's trial or
+    hop gave no take-off or no touchdown."""
+
+    beta_rad_s2: float
+    central: planner.Prediction | None
+    members: tuple[planner.Prediction | None, ...]
+
+    @property
+    def touched_down(self) -> list[planner.Prediction]:
+        return [m for m in self.members if m is not None]
+
+    def band(self, name: str) -> tuple[float, float]:
+        """The 5 % and 95 % quantiles of ``name`` (a ``planner.Prediction`` field) over the
+        members that touched down (numpy's linear interpolation); NaN for fewer than two."""
+        values = [getattr(m, name) for m in self.touched_down]
+        if len(values) < 2:
+            return math.nan, math.nan
+        low, high = np.quantile(values, [0.05, 0.95])
+        return float(low), float(high)
+
+
+def prediction_band(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
+                    calibration: Calibration, beta: float, members: int, seed: int = BAND_SEED,
+                    trial: TrialStart | None = None, predict=None,
+                    uncertainty: Uncertainty = UNCERTAINTY) -> PredictionBand:
+    """The hop at ``beta`` from ``state`` by ``sim`` and by ``members`` perturbed models of it,
+    each corrected by the trial as ``model_predictor`` corrects ``sim`` (each makes ``trial``
+    again, by default from ``state``, and brakes at beta times the measured k over its own).
+    Member i is ``sim`` perturbed by draw i of ``seed`` (``hop_sim.sim.uncertainty``: Young's
+    modulus, damping, v_eps, rtol and the ground's tilt; no start moves, ``state`` is measured).
+    ``predict``: ``sim``'s ``model_predictor`` when there is one already (it is the central
+    prediction). PlanError for fewer than two members or a gravity field that is not uniform."""
+    if not (isinstance(members, int) and members >= 2):
+        raise PlanError(f"ensemble = {members!r}: a band needs at least 2 members")
+    try:
+        models = [perturbed(sim, draws(seed, i), uncertainty) for i in range(members)]
+    except ConfigError as exc:
+        raise PlanError(f"ensemble: the band tilts the model's gravity, which must be uniform ({exc})") from None
+
+    def corrected(model: HopSimulation, known=None) -> planner.Prediction | None:
+        try:
+            return (known or model_predictor(model, state, pair, sign, settings, calibration, trial=trial))(beta)
+        except PlanError:     # its trial did not take off: no model of this rover
+            return None
+    return PredictionBand(beta, corrected(sim, predict), tuple(corrected(m) for m in models))
 
 
 def direction(heading_rad: float, state: np.ndarray) -> tuple[str, float, float]:
