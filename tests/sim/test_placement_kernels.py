@@ -99,10 +99,14 @@ def test_static_finish_and_pressed_height_are_the_python_route_bit_for_bit(overr
         if state is not None:
             tipped.append(state)
     assert tipped
-    compiled = [(placement._pressed(sim, s), placement._static_pose(sim, s)) for s in tipped]
+    def finished(s):
+        pressed = placement._pressed(sim, s)
+        return pressed, placement._static_pose(sim, s, pressed)
+
+    compiled = [finished(s) for s in tipped]
     # No wrench arguments: every evaluation from Python, scipy's brentq and the numpy pose.
     monkeypatch.setattr(placement, "_wrench_arguments", lambda sim: None)
-    python = [(placement._pressed(sim, s), placement._static_pose(sim, s)) for s in tipped]
+    python = [finished(s) for s in tipped]
     for (pressed, static), (pressed_py, static_py) in zip(compiled, python):
         assert (pressed is None) == (pressed_py is None)
         if pressed is not None:

@@ -119,13 +119,13 @@ def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0
     if not dynamic and drop_m == 0.0:
         tipped = _tip_to_rest(sim, state)
         if tipped is not None:
-            static = _static_pose(sim, tipped)
+            pressed = _pressed(sim, tipped)
+            static = _static_pose(sim, tipped, pressed)
             if rest == "coulomb":
                 # The spring balance, else (or if its tilt has lifted a support) the tipped pose
                 # pressed in until the springs carry the weight.
                 if static is not tipped and coulomb_balance(sim, static) is not None:
                     return static
-                pressed = _pressed(sim, tipped)
                 if pressed is not None and coulomb_balance(sim, pressed) is not None:
                     return at_rest(pressed, sim.gravity)
             # _static_pose returns states at rest in the frame (its poses go through at_rest).
@@ -133,7 +133,8 @@ def settled_state(sim: HopSimulation, x_m: float, y_m: float, yaw_rad: float = 0
                 return static
             # Released where the quasi-static path ended, on the supports it found.
             state = at_rest(tipped, sim.gravity)
-    return _static_pose(sim, at_rest(sim.settle(state, max_time_s), sim.gravity))
+    settled = at_rest(sim.settle(state, max_time_s), sim.gravity)
+    return _static_pose(sim, settled, _pressed(sim, settled))
 
 
 def coulomb_balance(sim: HopSimulation, state: NDArray[np.float64]) -> float | None:
@@ -355,11 +356,13 @@ def _ring(xy: NDArray[np.float64]) -> NDArray[np.intp]:
     return np.array([int(np.argmin(along)), int(np.argmax(along))])
 
 
-def _static_pose(sim: HopSimulation, rest: NDArray[np.float64]) -> NDArray[np.float64]:
+def _static_pose(sim: HopSimulation, rest: NDArray[np.float64], pressed: NDArray[np.float64] | None
+                 ) -> NDArray[np.float64]:
     """``rest`` moved in height and tilted about the centre of mass (x, y and yaw are held by
     friction) to where the spring forces of the elements (eq. 8; with no motion, damping and
-    friction vanish) balance the weight and exert no tilting moment. ``rest`` itself if that
-    pose is not found nearby or no longer touches the terrain."""
+    friction vanish) balance the weight and exert no tilting moment, from ``pressed``, its
+    ``_pressed(sim, rest)``. ``rest`` itself if that pose is not found nearby or no longer
+    touches the terrain."""
     weight = sim.model.mass_kg * float(_felt(sim.gravity, rest[0:3])[2])
     scale = abs(weight)
     rot = rest[6:10].copy()
@@ -374,8 +377,17 @@ def _static_pose(sim: HopSimulation, rest: NDArray[np.float64]) -> NDArray[np.fl
     # the same numbers as the Python route, which builds a rock not built yet.
     wrench = [_wrench_arguments(sim)]
     still, spin = np.ascontiguousarray(rest, dtype=float), _spin(sim)
+    # Residuals by the bytes of ``p``: root asks twice at the start (the shape, then hybrd's
+    # first evaluation), and once more at the solution below.
+    known: dict[bytes, NDArray[np.float64]] = {}
 
     def residual(p):
+        key = np.asarray(p, dtype=float).tobytes()
+        if key not in known:
+            known[key] = np.asarray(evaluated(p), dtype=float)
+        return known[key].copy()
+
+    def evaluated(p):
         if wrench[0] is not None:
             out = static_residual(p, still, rot, spin, weight, sim.hull_radius_m, _HEIGHT_STEP_M, _TILT_STEP_RAD,
                                   wrench[0])
@@ -386,10 +398,9 @@ def _static_pose(sim: HopSimulation, rest: NDArray[np.float64]) -> NDArray[np.fl
         return [(force[2] + weight) / scale, moment[0] / (scale * sim.hull_radius_m),
                 moment[1] / (scale * sim.hull_radius_m)]
 
-    # First the height alone, where the springs carry the weight, a start from which the full
-    # search converges: pressed just into a rock's tip, a rover feels almost nothing, and a
-    # Newton step from there overshoots.
-    pressed = _pressed(sim, rest)
+    # First the height alone (``pressed``), where the springs carry the weight, a start from
+    # which the full search converges: pressed just into a rock's tip, a rover feels almost
+    # nothing, and a Newton step from there overshoots.
     if pressed is None:
         return rest
     dz = (pressed[2] - rest[2]) / _HEIGHT_STEP_M
