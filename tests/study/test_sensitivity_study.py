@@ -12,7 +12,7 @@ import pytest
 
 from hop_sim import cli
 from hop_sim.study import store, tasks
-from hop_sim.study.ensemble import UNCERTAINTY
+from hop_sim.sim.uncertainty import UNCERTAINTY
 from hop_sim.study.spec import load_study
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]

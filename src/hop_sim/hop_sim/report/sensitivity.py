@@ -87,7 +87,7 @@ def sensitivity(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     numbers: dict[str, Any] = {"runs_ok": len(rows), "fragile_width": FRAGILE_WIDTH, "terrains": {},
                                "beta_rad_s2": float(rows[0]["config"]["brake.beta_rad_s2"])}
     lines = [f"Per spot: the configured take-off and {part.perturb.poses} poses x {part.perturb.models} models "
-             f"(seed {part.perturb.seed}; the uncertainty model of `hop_sim.study.ensemble`). Shares of the sum of "
+             f"(seed {part.perturb.seed}; the uncertainty model of `hop_sim.sim.uncertainty`). Shares of the sum of "
              "squares (`hop_sim.report.variance`); model: the model draws with their interactions with terrain and "
              "spot; only spots whose every perturbed run took off.", ""]
     table: dict[str, dict[str, dict[str, float]]] = {}

@@ -62,7 +62,7 @@ and takes no grid::
 
 At each spot it runs the configured take-off (pose 0, model 0) and every combination of
 ``poses`` pose draws with ``models`` model draws (``1 + poses x models`` runs), from the
-uncertainty model of ``ensemble`` (``UNCERTAINTY``): a pose draw moves the start by up to
+uncertainty model of ``sim.uncertainty`` (``UNCERTAINTY``): a pose draw moves the start by up to
 +-0.5 mm and +-0.05 deg in yaw and tilts the ground by up to +-0.05 deg (drawn per spot, from
 ``default_rng([seed, 0, terrain seed, crc32(preset), spot, pose])``); a model draw scales Young's
 modulus, the damping and v_eps and picks the tolerance (drawn once for the whole part, from
@@ -128,7 +128,7 @@ from hop_sim import config, scenario
 from hop_sim.errors import ConfigError
 from hop_sim.model.rockfield import PRESETS, RockFieldSpec
 from hop_sim.report.analyze import ANALYSES
-from hop_sim.study import ensemble
+from hop_sim.sim import uncertainty
 from hop_sim.study.checks import (
     MAX_SEED,
     SHOWN,
@@ -202,14 +202,14 @@ class Perturb:
     seed: int = 0
 
     def pose(self, cfg: dict[str, Any], terrain_seed: int, preset: str, spot: int, p: int) -> dict[str, float]:
-        """Pose draw ``p`` (1 .. poses) at ``spot`` of ``cfg``'s terrain: ``ensemble.pose_overrides``."""
+        """Pose draw ``p`` (1 .. poses) at ``spot`` of ``cfg``'s terrain: ``uncertainty.pose_overrides``."""
         rng = np.random.default_rng([self.seed, 0, terrain_seed, zlib.crc32(preset.encode()), spot, p])
-        return ensemble.pose_overrides(cfg, rng.uniform(-1.0, 1.0, ensemble.POSE_DRAWS))
+        return uncertainty.pose_overrides(cfg, rng.uniform(-1.0, 1.0, uncertainty.POSE_DRAWS))
 
     def model(self, cfg: dict[str, Any], m: int) -> dict[str, float]:
-        """Model draw ``m`` (1 .. models), the same at every spot: ``ensemble.model_overrides``."""
+        """Model draw ``m`` (1 .. models), the same at every spot: ``uncertainty.model_overrides``."""
         rng = np.random.default_rng([self.seed, 1, m])
-        return ensemble.model_overrides(cfg, rng.uniform(-1.0, 1.0, ensemble.MODEL_DRAWS))
+        return uncertainty.model_overrides(cfg, rng.uniform(-1.0, 1.0, uncertainty.MODEL_DRAWS))
 
 
 @dataclass(frozen=True)
@@ -244,7 +244,7 @@ class Run:
     #: control runs: target_m, heading_rad, method and the part's controller settings
     control: dict[str, Any] | None = None
     #: sensitivity runs: ``spot``, ``pose``, ``model`` (0: as configured) and the ground's
-    #: ``tilt_x_rad``, ``tilt_y_rad`` (``ensemble.TILT_X``, ``TILT_Y``)
+    #: ``tilt_x_rad``, ``tilt_y_rad`` (``uncertainty.TILT_X``, ``TILT_Y``)
     perturbation: dict[str, Any] | None = None
 
     @property
@@ -538,7 +538,7 @@ def _perturbed(where: str, part: Part, file_layer: dict[str, Any], overrides: di
     draws = [(0, 0, {}, {})] + [(p, m, part.perturb.pose(cfg, terrain_seed, preset, spot, p), models[m - 1])
                                 for p in range(1, part.perturb.poses + 1) for m in range(1, part.perturb.models + 1)]
     for p, m, pose, model in draws:
-        moved, (tilt_x, tilt_y) = ensemble.split_tilt(pose)
+        moved, (tilt_x, tilt_y) = uncertainty.split_tilt(pose)
         mine = {**overrides, **moved, **model}
         try:
             member = config.merge(file_layer, mine)

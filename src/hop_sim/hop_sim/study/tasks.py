@@ -26,7 +26,7 @@ from hop_sim.control.settings import Settings
 from hop_sim.sim.hop import HopSimulation
 from hop_sim.sim.placement import settled_state
 from hop_sim.sim.support import describe_support
-from hop_sim.study import ensemble
+from hop_sim.sim import uncertainty
 from hop_sim.study.spec import Run
 
 # Per worker process: terrains by their config keys, the rest of a scenario by everything but
@@ -92,7 +92,7 @@ def execute(run: Run) -> dict[str, Any]:
         built, tilt = _scenario(run.config), (0.0, 0.0)
         if run.perturbation is not None:
             tilt = (run.perturbation["tilt_x_rad"], run.perturbation["tilt_y_rad"])
-            built = dataclasses.replace(built, simulation=ensemble.tilted(built.simulation, tilt))
+            built = dataclasses.replace(built, simulation=uncertainty.tilted(built.simulation, tilt))
         t0 = time.perf_counter()
         state = _start(built, tilt)
         settle_s = time.perf_counter() - t0
