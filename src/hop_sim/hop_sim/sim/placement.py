@@ -377,8 +377,9 @@ def _static_pose(sim: HopSimulation, rest: NDArray[np.float64], pressed: NDArray
     # the same numbers as the Python route, which builds a rock not built yet.
     wrench = [_wrench_arguments(sim)]
     still, spin = np.ascontiguousarray(rest, dtype=float), _spin(sim)
-    # Residuals by the bytes of ``p``: root asks twice at the start (the shape, then hybrd's
-    # first evaluation), and once more at the solution below.
+    # Residuals by the bytes of ``p``: root asks for some points more than once (the start,
+    # for the shape and then for hybrd's first step; the solution, checked below; about 4 of
+    # the 37 asked for per pose in the paper study).
     known: dict[bytes, NDArray[np.float64]] = {}
 
     def residual(p):
