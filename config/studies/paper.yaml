@@ -8,6 +8,13 @@ description: >
   six rock-size terrains (Figs. 4-6), and 100 random take-off positions per terrain at mu = 0.75
   (Figs. 7-8, Table 2, one-way ANOVA).
 config: ../takeoff.yaml
+# The integrator's relative tolerance: 1e-7 instead of the configuration's 1e-8 for these 678
+# take-offs. Over all of them v_h moves by at most 2.3e-5 relative (median 1.9e-7) and theta_h
+# by at most 0.0007 deg, below every figure the report prints but a take-off time's fourth
+# decimal, for 29 % fewer right-hand-side evaluations (tests/study/test_study.py holds the
+# bound on a sample; docs/studies.md the measurement).
+base:
+  integrator.rtol: 1.0e-7
 output: out/paper
 parts:
   - name: friction_sweep

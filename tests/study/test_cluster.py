@@ -285,11 +285,12 @@ def test_a_worker_killed_mid_run_loses_no_run_and_repeats_none(cluster, client, 
     assert len(rows) == total == len({r["id"] for r in rows})
     assert {r["id"] for r in rows} == {r.id for r in load_study(path).runs}
     assert all(r["ok"] for r in rows)
-    by_key = {f"hop-run-{r['id']}": r["worker"] for r in rows}
+    worker_of = {r["id"]: r["worker"] for r in rows}
+    by_key = {key: {worker_of[run.id] for run in runs} for key, runs in runner.tasks_of(list(load_study(path).runs)).items()}
     killed = f"{socket.gethostname()}:{pids[address]}"
-    assert any(worker == killed for worker in by_key.values()), "the killed worker had stored nothing"
+    assert killed in worker_of.values(), "the killed worker had stored nothing"
     # What the killed worker held was computed again by another.
-    assert all(by_key[key] != killed for key in held), (held, killed)
+    assert all(killed not in by_key[key] for key in held), (held, killed)
 
 
 def test_a_task_that_kills_every_worker_it_runs_on_is_lost_with_a_one_line_reason(cluster, client, tmp_path):

@@ -30,7 +30,7 @@ from hop_sim.report.stats import (
     strictly_monotonic,
     tukey_fences,
 )
-from hop_sim.study import runner, store
+from hop_sim.study import runner, store, tasks
 from hop_sim.study.spec import Study, load_study
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -407,3 +407,32 @@ def test_the_fork_servers_warm_up_runs_both_take_offs():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert float(proc.stdout) > 0.0
+
+
+def test_the_paper_studys_tolerance_gives_its_take_offs_to_1e_4():
+    """paper.yaml runs at rtol 1e-7 (its comment): on a sample of its runs (every 40th, both
+    parts, all six terrains) the take-off at the configuration's 1e-8 is the same to 1e-4 in
+    v_h and 0.01 deg in theta_h, below what the report prints."""
+    paper = load_study(STUDIES / "paper.yaml")
+    assert {r.config["integrator.rtol"] for r in paper.runs} == {1e-7}
+    sample = paper.runs[::40]
+    assert {r.terrain for r in sample} == {r.terrain for r in paper.runs} and {r.part for r in sample} == {
+        "friction_sweep", "monte_carlo"}
+    for run in sample:
+        coarse = tasks.execute(run)
+        fine = tasks.execute(dataclasses.replace(run, config={**run.config, "integrator.rtol": 1e-8}))
+        assert coarse["ok"] and fine["ok"]
+        assert coarse["v_h_m_s"] == pytest.approx(fine["v_h_m_s"], rel=1e-4), run.index
+        assert math.degrees(abs(coarse["theta_h_rad"] - fine["theta_h_rad"])) < 0.01, run.index
+        assert coarse["rhs_evaluations"] < fine["rhs_evaluations"]
+
+
+def test_take_offs_go_to_the_workers_a_few_at_a_time_within_one_part_and_terrain():
+    paper = load_study(STUDIES / "paper.yaml")
+    groups = runner.tasks_of(list(paper.runs))
+    assert [run.id for runs in groups.values() for run in runs] == [run.id for run in paper.runs]
+    assert all(1 <= len(runs) <= runner.TAKEOFFS_PER_TASK for runs in groups.values())
+    assert all(len({(run.part, run.terrain) for run in runs}) == 1 for runs in groups.values())
+    # 13 sweep runs per terrain: 4 + 4 + 4 + 1; 100 positions: 25 chunks of 4.
+    assert len(groups) == 6 * 4 + 6 * 25
+    assert list(runner.tasks_of(list(load_study(STUDIES / "paper.yaml").runs))) == list(groups)

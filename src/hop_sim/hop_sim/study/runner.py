@@ -234,6 +234,37 @@ class Outcome:
         return text + f"; the same command runs {'them' if n > 1 else 'it'} again"
 
 
+#: Take-off runs per Dask task, at most: one at a time, the scheduler's, the client's and the
+#: nannies' work per task in this process took 3.3 s of CPU beside the workers' 44 s in the
+#: paper study on 2 cores; a task of a few runs (0.3 s) still balances the workers' loads.
+TAKEOFFS_PER_TASK = 4
+
+
+def tasks_of(runs: list[Run]) -> dict[str, list[Run]]:
+    """The Dask tasks of ``runs``, by key: the runs of one control task (``Run.task``) together;
+    take-off runs in chunks of up to ``TAKEOFFS_PER_TASK`` consecutive runs of one part and
+    terrain (so a worker's terrain serves the chunk); a traverse alone. A chunk's key names its
+    first and last run, so that a scheduler shared by two copies of a study computes each once."""
+    groups: dict[str, list[Run]] = {}
+    chunk: list[Run] = []
+
+    def close() -> None:
+        if chunk:
+            groups[f"hop-runs-{chunk[0].id}-{chunk[-1].id}"] = chunk.copy()
+            chunk.clear()
+
+    for run in runs:
+        if run.control is not None:
+            close()
+            groups.setdefault(f"hop-run-{run.task}", []).append(run)
+            continue
+        if chunk and (len(chunk) == TAKEOFFS_PER_TASK or (chunk[0].part, chunk[0].terrain) != (run.part, run.terrain)):
+            close()
+        chunk.append(run)
+    close()
+    return groups
+
+
 def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, scheduler: str | None = None,
               progress: bool = False) -> Outcome:
     """Run every run of ``study`` not yet in ``out/results.sqlite``, storing each as it arrives;
@@ -248,11 +279,7 @@ def run_study(study: Study, out: pathlib.Path, *, workers: int | None = None, sc
         outcome = Outcome(total=len(study.runs), skipped=len(study.runs) - len(todo))
         bar = Progress(len(todo), enabled=progress)
         if todo:
-            # Keys by task (a take-off's is its run id): a scheduler shared by two copies of a
-            # study computes each task once.
-            by_key: dict[str, list[Run]] = {}
-            for run in todo:
-                by_key.setdefault(f"hop-run-{run.task}", []).append(run)
+            by_key = tasks_of(todo)
             with dask_client(workers, scheduler) as client:
                 bar.restart()
                 futures = client.map(tasks.execute_task, list(by_key.values()), key=list(by_key), pure=False)
