@@ -111,3 +111,30 @@ def test_the_model_corrects_itself_by_the_calibrating_hop_made_as_it_was_made():
                              (1.9876430340186277, 1.4492160544123251), 0.5, 10, "model", "touchdown", settings)
     assert done.success, done.reason
     assert [leg.trial for leg in done.legs][:5] == [True, False, True, False, True]
+
+
+def test_a_plan_refused_on_a_weak_hops_calibration_is_answered_by_a_fresh_trial():
+    """A planned hop that barely takes off (v_h 1/50 of eq. 30's, as off a rock edge) calibrates
+    a k so low that the next plan asks beta > beta_max: the traverse makes a trial hop there
+    and goes on, instead of ending."""
+    calls = []
+    ideal = _ideal_hop(calls)
+
+    def weak_second(state, pair, sign, beta):
+        landed = ideal(state, pair, sign, beta)
+        if len(calls) == 2:
+            return strategy.Landed(landed.v_h_m_s / 50.0, THETA, landed.takeoff_m, state.copy())
+        return landed
+    done = _traverse((3.0, 0.0), hop=weak_second, calls=calls)
+    assert done.success, done.reason
+    assert [leg.trial for leg in done.legs] == [True, False, True, False]
+    assert calls[2] == 20.0 and done.final_distance_m < 1e-9
+
+
+def test_a_plan_refused_on_a_trials_calibration_ends_the_traverse():
+    def weak(state, pair, sign, beta):
+        landed = _ideal_hop([])(state, pair, sign, beta)
+        return strategy.Landed(landed.v_h_m_s / 50.0, THETA, landed.takeoff_m, landed.rest_state)
+    done = _traverse((3.0, 0.0), hop=weak)
+    assert not done.success and done.reason.startswith("hop 2: ") and "beta" in done.reason
+    assert [leg.trial for leg in done.legs] == [True]

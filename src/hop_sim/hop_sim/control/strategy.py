@@ -587,7 +587,8 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
     ``state`` (``simulated_hop`` in a study; the simulator's action in the node, where the
     simulator holds the state); ``model`` and ``gravity`` are the planners'.
     ``on_leg(leg)``: called after each hop; ``stopping()``: true ends the traverse unfinished.
-    A refused plan ends it with that reason. ``calibration`` (made by a hop from
+    A plan refused on a real hop's calibration makes the next leg a trial hop; refused on a
+    trial's, it ends the traverse with that reason. ``calibration`` (made by a hop from
     ``calibrated_from``): one to start with, used where it is valid."""
     check_method(method)
     aim = check_aim(aim, method)
@@ -626,6 +627,11 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
                 beta = plan(method, distance, calibration, gravity, settings, heading, (x, y)).beta_rad_s2
                 aimed = distance
         except PlanError as exc:
+            if calibration.beta_trial_rad_s2 != settings.beta_trial_rad_s2:
+                # The calibration is a real hop's, which can be far from eq. 30's line (a hop
+                # that barely left a rock gives a k 30-100 times low): a trial hop calibrates anew.
+                calibration = None
+                continue
             return ended(False, f"hop {len(legs) + 1}: {exc}")
         if stopping is not None and stopping():
             return ended(False, "stopped")
