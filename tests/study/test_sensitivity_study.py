@@ -178,3 +178,42 @@ def test_the_report_asks_whether_the_trial_hops_k_holds_at_the_papers_beta(small
             low, high = np.quantile(of("trial", pose=1), (0.05, 0.95))
             inside += bool(low <= of("spots", pose=0)[0] <= high)
     assert int(last[3]) == inside
+
+
+def test_a_spot_where_a_perturbed_run_gave_no_take_off_is_fragile_and_said_so(tmp_path):
+    """Synthetic rows of the small study, one perturbed run of one spot missing (it failed):
+    that spot is fragile, named in the report, and out of the decomposition."""
+    from hop_sim.report.sensitivity import sensitivity
+
+    spec = load_study(_study(tmp_path))
+    part = spec.parts[0]
+    rows = []
+    for run in spec.runs:
+        p = run.perturbation
+        rows.append({"id": run.id, "study": spec.name, "part": run.part, "terrain": run.terrain,
+                     "terrain_seed": run.terrain_seed, "x_m": run.x_m, "y_m": run.y_m, "config": run.config,
+                     "overrides": run.overrides, **p, "v_h_m_s": 0.03 * (1 + 0.01 * p["spot"] + 0.001 * p["model"]),
+                     "theta_h_rad": 0.9 + 0.01 * p["pose"], "support_kind": "3V", "support_rocks": 3,
+                     "support_tilt_deg": 1.0 + p["spot"]})
+    gone = next(r for r in rows if (r["terrain"], r["spot"], r["pose"], r["model"]) == ("rocks_5_6cm", 1, 2, 1))
+    report = sensitivity(part, [r for r in rows if r is not gone], tmp_path / "figures")
+    text = "\n".join(report.lines)
+    assert "Spots whose every run took off (the decomposition's): 3 of 4." in text
+    assert "At 1 spot(s) perturbed runs gave no take-off (5-6 cm spot 1: 1 of 4)" in text
+    spot = next(s for s in report.numbers["fragile"]["spots"] if (s["terrain"], s["spot"]) == ("rocks_5_6cm", 1))
+    assert spot["fragile"] and spot["failed"] == 1
+    assert report.numbers["terrains"]["rocks_5_6cm"]["complete"] == 1
+    assert "v_h" not in report.numbers["terrains"]["rocks_5_6cm"]   # one complete spot: nothing to decompose
+
+
+def test_model_draws_span_each_parameter_evenly():
+    """The shared model draws are a Latin hypercube: with M models, each parameter has one draw
+    in each of M equal strata of its range."""
+    from hop_sim.study.spec import _hypercube
+
+    for n in (2, 5, 8):
+        points = _hypercube(0, n)
+        assert points.shape == (n, 4) and np.all(np.abs(points) <= 1.0)
+        for column in points.T:
+            assert sorted(np.floor((column + 1.0) / 2.0 * n).astype(int)) == list(range(n))
+    assert np.array_equal(_hypercube(3, 5), _hypercube(3, 5)) and not np.array_equal(_hypercube(3, 5), _hypercube(4, 5))

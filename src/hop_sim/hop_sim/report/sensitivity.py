@@ -70,7 +70,7 @@ def _grouped(d: Decomposition) -> dict[str, float]:
 
 
 def _band(spot: dict, key: str, scale: float) -> dict[str, float]:
-    values = scale * np.array([c[key] for row in spot["grid"] for c in row])
+    values = scale * np.array([c[key] for row in spot["grid"] for c in row if c is not None])
     low, high = np.quantile(values, _QUANTILES)
     nominal = scale * spot["nominal"][key]
     return {"nominal": nominal, "low": float(low), "high": float(high), "min": float(values.min()),
@@ -113,8 +113,11 @@ def sensitivity(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         lines += [f"| {label} | " + " | ".join(f"{100 * g[k_]:.1f} %" for k_ in GROUPS) + " |"
                   for label, g in rows_of.items()]
         lines.append("")
+    counts = [(len(complete[t]), len(spots)) for t, spots in terrains.items()]
+    lines += [f"Spots whose every run took off (the decomposition's): {sum(c for c, _ in counts)} of "
+              f"{sum(n for _, n in counts)}.", ""]
     lines += _position_lines(pooled)
-    fragile_lines, fragile = _fragile(complete)
+    fragile_lines, fragile = _fragile(terrains, part.perturb.poses * part.perturb.models)
     numbers["fragile"] = fragile
     lines += fragile_lines
     figures = _figure(part, rows, table, complete, folder)
@@ -134,21 +137,37 @@ def _position_lines(pooled: dict[str, Decomposition]) -> list[str]:
             f"{'**holds**' if holds else '**does not hold**'} (spot share above terrain share).", ""]
 
 
-def _fragile(complete: dict[str, list[dict]]) -> tuple[list[str], dict[str, Any]]:
-    """Spots whose v_h band is wider than FRAGILE_WIDTH, and how they are held."""
-    spots = []
-    for preset, mine in complete.items():
+def _fragile(terrains: dict[str, list[dict]], cells: int) -> tuple[list[str], dict[str, Any]]:
+    """Spots whose v_h band is wider than FRAGILE_WIDTH, or where a perturbed run gave no
+    take-off (those count as fragile: the perturbation changed the outcome), and how they are
+    held; a spot whose configured run gave none has no band and is listed apart."""
+    spots, unplaced = [], []
+    for preset, mine in terrains.items():
         for s in mine:
-            band = _band(s, "v_h_m_s", 1.0)
             n = s["nominal"]
+            failed = cells - sum(c is not None for row in s["grid"] for c in row)
+            if n is None or failed > cells - 2:
+                unplaced.append(f"{terrain_label(preset)} spot {s['spot']}")
+                continue
+            band = _band(s, "v_h_m_s", 1.0)
             spots.append({"terrain": preset, "spot": s["spot"], "x_m": n["x_m"], "y_m": n["y_m"], **band,
-                          "fragile": band["rel_width"] > FRAGILE_WIDTH, "kind": n.get("support_kind"),
-                          "rocks": n.get("support_rocks"), "tilt_deg": n.get("support_tilt_deg")})
+                          "failed": failed, "fragile": failed > 0 or band["rel_width"] > FRAGILE_WIDTH,
+                          "kind": n.get("support_kind"), "rocks": n.get("support_rocks"),
+                          "tilt_deg": n.get("support_tilt_deg")})
     if not spots:
-        return [], {"spots": []}
-    lines = [f"Fragile spots (v_h band 5-95 % wider than {100 * FRAGILE_WIDTH:g} % of the configured v_h): "
-             f"{sum(s['fragile'] for s in spots)} of {len(spots)}; the configured v_h lies inside its own band at "
-             f"{sum(s['contains_nominal'] for s in spots)} of {len(spots)} spots.", "",
+        return [], {"spots": [], "without_band": unplaced}
+    failing = [s for s in spots if s["failed"]]
+    lines = [f"Fragile spots (v_h band 5-95 % wider than {100 * FRAGILE_WIDTH:g} % of the configured v_h, or a "
+             f"perturbed run without take-off): {sum(s['fragile'] for s in spots)} of {len(spots)}; the configured "
+             f"v_h lies inside its own band at {sum(s['contains_nominal'] for s in spots)} of {len(spots)} spots."]
+    if failing:
+        lines.append(f"At {len(failing)} spot(s) perturbed runs gave no take-off (" + ", ".join(
+            f"{terrain_label(s['terrain'])} spot {s['spot']}: {s['failed']} of {cells}" for s in failing)
+            + "); their errors are in `results.csv`, and they are left out of the decomposition.")
+    if unplaced:
+        lines.append(f"No band at {len(unplaced)} spot(s), whose configured run or all but one perturbed run gave no "
+                     f"take-off: {', '.join(unplaced)}.")
+    lines += ["",
              "| held by | spots | fragile | median band width |", "|---|---|---|---|"]
     tilts = [s["tilt_deg"] for s in spots if s["tilt_deg"] is not None]
     cut = float(np.median(tilts)) if tilts else None
@@ -173,7 +192,7 @@ def _fragile(complete: dict[str, list[dict]]) -> tuple[list[str], dict[str, Any]
               f"{s['low']:.4f} .. {s['high']:.4f} | {100 * s['rel_width']:.0f} % | {s['kind']}, {s['rocks']} rocks, "
               f"tilt {s['tilt_deg']:.1f} deg |" for s in worst]
     lines.append("")
-    return lines, {"spots": spots, "count": sum(s["fragile"] for s in spots)}
+    return lines, {"spots": spots, "count": sum(s["fragile"] for s in spots), "without_band": unplaced}
 
 
 def _figure(part, rows, table, complete, folder: pathlib.Path) -> list[str]:

@@ -65,9 +65,10 @@ At each spot it runs the configured take-off (pose 0, model 0) and every combina
 uncertainty model of ``sim.uncertainty`` (``UNCERTAINTY``): a pose draw moves the start by up to
 +-0.5 mm and +-0.05 deg in yaw and tilts the ground by up to +-0.05 deg (drawn per spot, from
 ``default_rng([seed, 0, terrain seed, crc32(preset), spot, pose])``); a model draw scales Young's
-modulus, the damping and v_eps and picks the tolerance (drawn once for the whole part, from
-``default_rng([seed, 1, model])``, so every spot and terrain meets the same models: the design
-is crossed in model, nested in pose). The rover is placed again at rest for every draw. The
+modulus, the damping and v_eps and picks the tolerance (drawn once for the whole part, as the
+rows of a Latin hypercube seeded by ``default_rng([seed, 1])``, so that every spot and terrain
+meets the same models and each parameter spans its range evenly: the design is crossed in
+model, nested in pose). The rover is placed again at rest for every draw. The
 run's ``perturbation`` (spot, pose and model numbers, tilt) is stored with its row; the report's
 variance decomposition is ``report.sensitivity``'s.
 
@@ -111,6 +112,7 @@ configuration less the brake), so a sweep over the brake settles each position o
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -123,6 +125,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.stats import qmc
 
 from hop_sim import config, scenario
 from hop_sim.errors import ConfigError
@@ -207,9 +210,20 @@ class Perturb:
         return uncertainty.pose_overrides(cfg, rng.uniform(-1.0, 1.0, uncertainty.POSE_DRAWS))
 
     def model(self, cfg: dict[str, Any], m: int) -> dict[str, float]:
-        """Model draw ``m`` (1 .. models), the same at every spot: ``uncertainty.model_overrides``."""
-        rng = np.random.default_rng([self.seed, 1, m])
-        return uncertainty.model_overrides(cfg, rng.uniform(-1.0, 1.0, uncertainty.MODEL_DRAWS))
+        """Model draw ``m`` (1 .. models), the same at every spot: row m of a Latin hypercube
+        (``_hypercube``) through ``uncertainty.model_overrides``."""
+        return uncertainty.model_overrides(cfg, _hypercube(self.seed, self.models)[m - 1])
+
+
+@functools.lru_cache(maxsize=64)
+def _hypercube(seed: int, n: int) -> np.ndarray:
+    """``n`` points in [-1, 1) of the model's ``MODEL_DRAWS`` dimensions, one in each of ``n``
+    equal strata of every dimension (``scipy.stats.qmc.LatinHypercube``, from
+    ``default_rng([seed, 1])``): with a handful of models, each parameter still spans its range
+    evenly, where independent draws can fall on one side (5 independent damping factors once
+    came out 4 below 1)."""
+    sampler = qmc.LatinHypercube(d=uncertainty.MODEL_DRAWS, seed=np.random.default_rng([seed, 1]))
+    return 2.0 * sampler.random(n) - 1.0
 
 
 @dataclass(frozen=True)
