@@ -62,9 +62,7 @@ def test_the_band_contains_the_unperturbed_takeoff(cfg):
     for name in ensemble.QUANTITIES:
         band, central = result.bands[name], getattr(result.central.takeoff, name)
         assert band.min <= band.low <= band.high <= band.max
-        assert band.min <= central <= band.max, name
-        if cfg is FLAT:
-            assert band.contains(central), name
+        assert band.contains(central), name
 
 
 def test_a_member_that_cannot_run_is_reported_and_the_band_is_of_the_others():

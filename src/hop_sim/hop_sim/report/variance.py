@@ -20,8 +20,8 @@ squares over the total: the fraction of the spread of y that goes with it, as th
 (eq. 29) is the terrains' share of its one-way design. For one terrain the terrain parts are 0.
 
 The shares are those of the sample, not estimates of variance components: with few draws a
-nested part also carries some of the spread below it (the spots' share holds 1 / (P M) of the
-pose variance and so on), which ``components`` removes by the expected mean squares of the
+nested part also carries some of the spread below it (the spot means hold 1 / P of the pose
+variance, 1 / P of the model x spot one and 1 / (P M) of the residual, and so on), which ``components`` removes by the expected mean squares of the
 random-effects model (method of moments, negative estimates set to 0).
 """
 
