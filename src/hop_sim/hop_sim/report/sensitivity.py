@@ -44,8 +44,9 @@ GROUPS = {"terrain": ("terrain",), "spot": ("spot",), "pose": ("pose",),
 
 
 def _spots(part, rows: list[dict]) -> dict[str, list[dict[str, Any]]]:
-    """Per terrain (in rock-size order), its complete spots: ``nominal`` row and ``cells``
-    (poses x models rows), in spot order; incomplete spots are counted apart."""
+    """Per terrain (flat ground first, then in rock-size order), its spots in spot order: the
+    ``nominal`` row, the ``grid`` of poses x models rows (None where a run gave no take-off)
+    and whether it is ``complete``."""
     poses, models = part.perturb.poses, part.perturb.models
     by_spot: dict[tuple, dict] = {}
     for r in rows:
@@ -56,8 +57,10 @@ def _spots(part, rows: list[dict]) -> dict[str, list[dict[str, Any]]]:
         complete = (0, 0) in cells and all(c is not None for row in grid for c in row)
         out.setdefault(preset, []).append({"seed": seed, "spot": spot, "nominal": cells.get((0, 0)), "grid": grid,
                                            "complete": complete})
-    return dict(sorted(out.items(), key=lambda kv: (rock_size_cm(kv[1][0]["nominal"]["config"])
-                                                    if kv[1][0]["nominal"] else 0.0, kv[0])))
+    def size(spots: list[dict]) -> float:
+        nominal = next((s["nominal"] for s in spots if s["nominal"]), None)
+        return (rock_size_cm(nominal["config"]) or 0.0) if nominal else 0.0
+    return dict(sorted(out.items(), key=lambda kv: (size(kv[1]), kv[0])))
 
 
 def _array(spots: list[dict], key: str, scale: float) -> np.ndarray:
