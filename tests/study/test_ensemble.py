@@ -152,6 +152,7 @@ def test_hop_takeoff_ensemble_prints_the_central_takeoff_and_its_band(capsys):
     (["--ensemble", "x"], "argument --ensemble: invalid int value: 'x'"),
     (["--ensemble", "100001"], "--ensemble 100001: must be"),
     (["--ensemble", "4", "--seed", "-1"], "--seed -1: must be"),
+    (["--ensemble", "4", "--seed", str(2**63)], f"--seed {2**63}: must be an integer in 0 .. {2**63 - 1}"),
     (["--seed", "3"], "--seed: seeds the draws of --ensemble"),
     (["--ensemble", "4", "--full"], "--ensemble: "),
     (["--ensemble", "4", "--set", "gravity.model=point_mass", "--set", "gravity.body=ryugu"], "gravity.model"),

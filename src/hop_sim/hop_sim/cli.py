@@ -144,6 +144,8 @@ def _cmd_takeoff(args: argparse.Namespace) -> int:
 
 #: The largest --ensemble: its members' overrides are drawn and held at once.
 MAX_ENSEMBLE = 100000
+#: The largest --seed of an ensemble: a study's largest seed (SQLite's INTEGER, study.checks.MAX_SEED).
+MAX_ENSEMBLE_SEED = 2**63 - 1
 
 
 def _check_ensemble_arguments(args: argparse.Namespace) -> None:
@@ -153,8 +155,8 @@ def _check_ensemble_arguments(args: argparse.Namespace) -> None:
         return
     if not 2 <= args.ensemble <= MAX_ENSEMBLE:
         raise UsageError(f"--ensemble {args.ensemble}: must be 2 .. {MAX_ENSEMBLE} (perturbed take-offs)")
-    if args.seed is not None and args.seed < 0:
-        raise UsageError(f"--seed {args.seed}: must be >= 0")
+    if args.seed is not None and not 0 <= args.seed <= MAX_ENSEMBLE_SEED:
+        raise UsageError(f"--seed {args.seed}: must be an integer in 0 .. {MAX_ENSEMBLE_SEED}")
     for given, flag in ((args.full, "--full"), (args.plot, "--plot")):
         if given:
             raise UsageError(f"--ensemble: reports take-offs only; leave out {flag}")
