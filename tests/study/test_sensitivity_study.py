@@ -157,6 +157,7 @@ def test_the_report_decomposes_the_spread_and_names_the_fragile_spots(small_run)
         assert s["fragile"] == ((high - low) / s["nominal"] > 0.10)
     report = (out / "report.md").read_text()
     assert "Shares of the spread of v_h" in report and "Fragile spots" in report
+    assert "Standard deviations of v_h by part, all terrains" in report
     assert "The position explains more than the rock size" in report
     assert (out / "figures" / "spots_shares.png").stat().st_size > 10_000
     assert not math.isnan(numbers["pooled_theta_h"]["shares"]["spot"])

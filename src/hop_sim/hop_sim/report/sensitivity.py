@@ -116,6 +116,12 @@ def sensitivity(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
         lines += [f"| {label} | " + " | ".join(f"{100 * g[k_]:.1f} %" for k_ in GROUPS) + " |"
                   for label, g in rows_of.items()]
         lines.append("")
+    for name, d in pooled.items():
+        unit = QUANTITIES[name][1].split(" ", 1)[1].strip("()")
+        lines += [f"Standard deviations of {name} by part, all terrains (variance components by the method of "
+                  f"moments, `report.variance`; {unit}): " + ", ".join(
+                      f"{part.replace('_x_', ' x ')} {math.sqrt(value):.3g}" for part, value in d.components().items())
+                  + f"; the model's from {d.dof['model']} degrees of freedom.", ""]
     counts = [(len(complete[t]), len(spots)) for t, spots in terrains.items()]
     lines += [f"Spots whose every run took off (the decomposition's): {sum(c for c, _ in counts)} of "
               f"{sum(n for _, n in counts)}.", ""]
