@@ -6,6 +6,8 @@ N in one line."""
 
 import json
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -162,3 +164,19 @@ def test_hop_takeoff_refuses_a_bad_ensemble_in_one_line(capsys, args, says):
     captured = capsys.readouterr()
     assert captured.out == "" and captured.err.count("\n") == 1, captured.err
     assert captured.err.startswith("hop: ") and says in captured.err
+
+
+def test_a_script_without_a_main_guard_gets_one_clear_error_not_a_lost_future(tmp_path):
+    # The pool's workers are forked from a server that imports the main module again: a script
+    # that runs an ensemble at its top level runs it again there, the worker dies at its start
+    # and the script is told why (it used to see an IndexError from the thread submitting members).
+    script = tmp_path / "unguarded.py"
+    script.write_text("from hop_sim import cli, config\n"
+                      "from hop_sim.study.ensemble import run_ensemble\n"
+                      "run_ensemble(config.load(cli.DEFAULT_TAKEOFF_CONFIG), 2, seed=0, workers=2)\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path)
+    assert proc.returncode == 1
+    last = [line for line in proc.stderr.splitlines() if line.startswith("hop_sim.")][-1]
+    assert last.startswith("hop_sim.study.ensemble.EnsembleError: an ensemble worker process died")
+    assert 'if __name__ == "__main__":' in last and "IndexError" not in proc.stderr

@@ -164,16 +164,14 @@ def _check_ensemble_arguments(args: argparse.Namespace) -> None:
 
 def _takeoff_ensemble(args: argparse.Namespace, cfg: dict) -> int:
     """``hop takeoff --ensemble N``: the take-off and N perturbed ones (``study.ensemble``)."""
-    from concurrent.futures.process import BrokenProcessPool
-
     from hop_sim.errors import SimulationError
-    from hop_sim.study.ensemble import run_ensemble
+    from hop_sim.study.ensemble import EnsembleError, run_ensemble
 
     try:
         ensemble = run_ensemble(cfg, args.ensemble, args.seed or 0)
     except ConfigError as exc:
         raise UsageError(str(exc)) from None
-    except (SimulationError, BrokenProcessPool) as exc:  # no rest at the start; a worker died
+    except (SimulationError, EnsembleError) as exc:  # no rest at the start; a worker died
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

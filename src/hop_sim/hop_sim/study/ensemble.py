@@ -34,13 +34,14 @@ import os
 import signal
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from hop_sim import scenario
-from hop_sim.errors import ConfigError
+from hop_sim.errors import ConfigError, HopError
 from hop_sim.sim.hop import HopSimulation, Takeoff
 from hop_sim.sim.uncertainty import (MODEL_DRAWS, POSE_DRAWS, TILT_X, TILT_Y, UNCERTAINTY, Uncertainty, draws,
                                      model_overrides, pose_overrides, split_tilt, tilted)
@@ -177,6 +178,10 @@ class Ensemble:
                 "quantiles": list(_QUANTILES), "band": bands, "members": members}
 
 
+class EnsembleError(HopError, RuntimeError):
+    """A worker process of the ensemble's pool died (killed, out of memory, or unable to start)."""
+
+
 def _ignore_interrupts() -> None:
     """A worker leaves Ctrl-C to the process that started it, which stops the pool."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -200,20 +205,34 @@ def _pooled(cfg: dict[str, Any], built: scenario.Scenario, members: list[dict[st
         # Starting the first worker waits for the fork server to import this module: the
         # members are submitted from a thread while this one runs the central take-off.
         futures: list[Future] = []
-        submit = threading.Thread(target=lambda: futures.extend(pool.submit(_member_takeoff, cfg, m)
-                                                               for m in members))
-        submit.start()
+        refused: list[BaseException] = []
+
+        def submit() -> None:
+            try:
+                futures.extend(pool.submit(_member_takeoff, cfg, m) for m in members)
+            except BaseException as error:  # a pool already broken, or this process a worker's start
+                refused.append(error)
+
+        submitting = threading.Thread(target=submit)
+        submitting.start()
         try:
             central = _run(built, {})
-            submit.join()
+            submitting.join()
+            if refused:
+                raise refused[0]
             here = {}
             for i in reversed(range(len(members))):
                 if futures[i].cancel():  # not yet handed to a worker
                     here[i] = _member_takeoff(cfg, members[i])
             return central, [here[i] if i in here else f.result() for i, f in enumerate(futures)]
-        except BaseException:  # a central take-off that raised, or Ctrl-C: the members left are not run
-            submit.join()
+        except BaseException as error:  # a central take-off that raised, a dead worker, or Ctrl-C:
+            submitting.join()            # the members left are not run
             pool.shutdown(cancel_futures=True)
+            if isinstance(error, BrokenProcessPool):
+                raise EnsembleError(
+                    "an ensemble worker process died (killed, out of memory, or started from a script "
+                    "without an `if __name__ == \"__main__\":` guard, which its start runs again); "
+                    "workers=1 runs the ensemble in this process") from error
             raise
 
 
@@ -224,8 +243,9 @@ def run_ensemble(cfg: dict[str, Any], n: int, seed: int = 0, workers: int | None
     included (default one per core; 1: all in this one).
 
     Raises ``ConfigError`` for a configuration the central take-off cannot run (before any
-    worker starts, but for a start off the terrain) and ``SimulationError`` if the rover finds
-    no rest at the configured start; a member that fails is reported by its ``error``."""
+    worker starts, but for a start off the terrain), ``SimulationError`` if the rover finds
+    no rest at the configured start and ``EnsembleError`` if a worker process dies; a member
+    that fails is reported by its ``error``."""
     members = draw_members(cfg, n, seed, uncertainty)
     if uncertainty.tilt_rad > 0.0 and cfg["gravity.model"] != "uniform":
         raise ConfigError("gravity.model", cfg["gravity.model"],
