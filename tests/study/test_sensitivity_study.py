@@ -83,7 +83,11 @@ def test_each_spot_runs_the_configured_take_off_and_every_pose_with_every_model(
 @pytest.mark.parametrize("part, words", [
     ("    analysis: sensitivity\n    positions: {random: 2}\n", "needs a perturb block"),
     ("    analysis: positions\n    positions: {random: 2}\n    perturb: {poses: 2, models: 2}\n",
-     "perturb: only for analysis: sensitivity"),
+     "perturb: only for analysis: sensitivity or friction"),
+    ("    analysis: friction\n    grid: {contact.friction_mu: [0.5, 0.6]}\n    perturb: {poses: 2, models: 2}\n",
+     "perturb.poses: a friction sweep draws models only"),
+    ("    analysis: friction\n    grid: {contact.friction_mu: [0.5, 0.6]}\n    perturb: {seed: 2}\n", "needs models"),
+    ("    analysis: friction\n    grid: {contact.friction_mu: [0.5, 0.6]}\n    perturb: {models: 1}\n", "models"),
     ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {poses: 1, models: 2}\n", "poses"),
     ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {models: 2}\n", "needs poses"),
     ("    analysis: sensitivity\n    positions: {random: 2}\n    perturb: {poses: 2, models: 2, tilt: 1}\n",
@@ -218,3 +222,78 @@ def test_model_draws_span_each_parameter_evenly():
         for column in points.T:
             assert sorted(np.floor((column + 1.0) / 2.0 * n).astype(int)) == list(range(n))
     assert np.array_equal(_hypercube(3, 5), _hypercube(3, 5)) and not np.array_equal(_hypercube(3, 5), _hypercube(4, 5))
+
+
+FRICTION_MODELS = f"""name: friction_models
+config: {TAKEOFF_YAML}
+parts:
+  - name: sweep
+    analysis: friction
+    terrains: [rocks_1_2cm, rocks_5_6cm, rocks_11_12cm]
+    grid: {{contact.friction_mu: [0.35, 0.75, 1.15]}}
+    perturb: {{models: 2, seed: 0}}
+"""
+
+
+def test_a_friction_sweep_with_model_draws_runs_each_grid_point_under_every_model(tmp_path):
+    spec = load_study(_study(tmp_path, FRICTION_MODELS))
+    assert len(spec.runs) == 3 * 3 * (1 + 2)
+    models = {}
+    for run in spec.runs:
+        assert (run.perturbation["pose"], run.perturbation["tilt_x_rad"], run.perturbation["tilt_y_rad"]) == (0, 0.0, 0.0)
+        assert (run.x_m, run.y_m) == (0.0, 0.0)
+        models.setdefault(run.perturbation["model"], set()).add(
+            tuple(run.config[k] for k in ("contact.youngs_modulus_pa", "contact.damping_n_s_m3",
+                                          "contact.v_eps_m_s", "integrator.rtol")))
+    # The configured model and two draws, each the same at every terrain and mu; the draws are
+    # the sensitivity parts' Latin hypercube (seed 0, 2 models).
+    assert sorted(models) == [0, 1, 2] and all(len(v) == 1 for v in models.values())
+    sensitivity = load_study(_study(tmp_path, SMALL.replace("seed: 4", "seed: 0")))
+    drawn = {r.perturbation["model"]: r.config["contact.damping_n_s_m3"] for r in sensitivity.runs}
+    assert {m: next(iter(v))[1] for m, v in models.items()} == drawn
+
+
+def _friction_rows(spec, v_h):
+    """Rows of ``spec``'s runs, as the store gives them, with v_h from ``v_h(size_cm, mu, model)``
+    and the angle law exact."""
+    from hop_sim.report.part import rock_size_cm
+
+    rows = []
+    for run in spec.runs:
+        mu, m = run.config["contact.friction_mu"], run.perturbation["model"]
+        rows.append({"id": run.id, "study": spec.name, "part": run.part, "terrain": run.terrain,
+                     "terrain_seed": run.terrain_seed, "x_m": run.x_m, "y_m": run.y_m, "config": run.config,
+                     "overrides": run.overrides, **run.perturbation, "ok": True,
+                     "v_h_m_s": v_h(rock_size_cm(run.config), mu, m), "theta_h_rad": math.atan2(1.0, mu),
+                     "takeoff_time_s": 0.1 - 0.01 * mu, "micro_contacts": 0})
+    return rows
+
+
+def test_the_friction_report_judges_size_against_mu_under_each_model(tmp_path):
+    """A synthetic sweep with a known answer: under the configured model and model 1, v_h moves
+    0.002 m/s over the rock sizes (1.5 to 11.5 cm) and 0.001 m/s over mu (0.35 to 1.15); under
+    model 2 the other way round. The verdict holds under 2 of 3 models, the ratios are 2 and
+    0.5, the configured model's claims are the part's own, and v_h is monotonic in size at every
+    mu under each model."""
+    from hop_sim.report import paper
+
+    spec = load_study(_study(tmp_path, FRICTION_MODELS))
+
+    def v_h(size, mu, model):
+        a, b = (0.002, 0.001) if model < 2 else (0.001, 0.002)
+        return 0.03 + a * (size - 1.5) / 10.0 + b * (mu - 0.35) / 0.8
+
+    rows = _friction_rows(spec, v_h)
+    report = paper.friction(spec.parts[0], rows, tmp_path / "figures")
+    judged = report.numbers["models"]
+    assert (judged["size_wins"], judged["judged"]) == (2, 3)
+    ratios = [j["ratio"] for j in judged["per_model"]]
+    assert ratios == pytest.approx([2.0, 2.0, 0.5], rel=1e-9)
+    assert judged["per_model"][0]["spread"] == report.numbers["spread"]
+    assert report.numbers["spread"]["mean_range_across_terrains_m_s"] == pytest.approx(0.002, rel=1e-9)
+    assert all(j["angle_law"] and j["monotonic_in_size_at_mu"] == [0.35, 0.75, 1.15] for j in judged["per_model"])
+    assert [j["factors"]["E"] for j in judged["per_model"]][0] == 1.0
+    text = "\n".join(report.lines)
+    assert "| terrain | mu |" in text and text.count("| 11-12 cm | ") == 3   # the configured runs' table only
+    assert "holds under 2 of 3 models (range over terrains / range over mu: 0.50 .. 2.00, configured 2.00)" in text
+    assert (tmp_path / "figures" / "sweep_vh_vs_mu_models.png").stat().st_size > 10_000

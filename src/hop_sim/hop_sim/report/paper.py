@@ -77,6 +77,7 @@ class Series:
     theta_deg: np.ndarray
     time_s: np.ndarray
     micro: np.ndarray
+    place: tuple = ()   # (terrain, terrain seed, x, y): what the series' runs share
 
 
 def _series(rows: list[dict], key: str) -> list[Series]:
@@ -98,7 +99,7 @@ def _series(rows: list[dict], key: str) -> list[Series]:
                           v_h=np.array([r["v_h_m_s"] for r in members]),
                           theta_deg=np.degrees([r["theta_h_rad"] for r in members]),
                           time_s=np.array([r["takeoff_time_s"] for r in members]),
-                          micro=np.array([r["micro_contacts"] for r in members])))
+                          micro=np.array([r["micro_contacts"] for r in members]), place=(preset, seed, x, y)))
     return sorted(out, key=lambda s: (s.size_cm or 0.0, s.label))
 
 
@@ -140,7 +141,13 @@ def _angle_claim(series: list[Series]) -> tuple[dict, list[str]]:
 
 
 def friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
-    """``analysis: friction``: theta_h and v_h against mu on each terrain (paper Figs. 4-6)."""
+    """``analysis: friction``: theta_h and v_h against mu on each terrain (paper Figs. 4-6),
+    from the configured model's runs; a part with model draws (``perturb``) judges the claims
+    again under every model (``_under_models``)."""
+    models: dict[int, list[dict]] = {}
+    for r in rows:
+        models.setdefault(r.get("model") or 0, []).append(r)
+    rows = models.pop(0, [])
     series = _series(rows, "contact.friction_mu")
     if not series:
         return PartReport({"runs_ok": 0}, [], ["No successful take-offs."])
@@ -161,7 +168,90 @@ def friction(part, rows: list[dict], folder: pathlib.Path) -> PartReport:
     numbers, claim_lines = _friction_claims(series, rocks, mu_all)
     lines += claim_lines
     numbers["runs_ok"] = len(rows)
+    if models:
+        numbers["models"], model_lines, model_figures = _under_models(part, rows, models, folder)
+        lines += model_lines
+        figures += model_figures
     return PartReport(numbers, figures, lines)
+
+
+#: The parameters a model draw changes (``sim.uncertainty.model_overrides``), as the report names them.
+_MODEL_KEYS = (("contact.youngs_modulus_pa", "E"), ("contact.damping_n_s_m3", "damping"),
+               ("contact.v_eps_m_s", "v_eps"))
+
+
+def _under_models(part, rows: list[dict], models: dict[int, list[dict]],
+                  folder: pathlib.Path) -> tuple[dict[str, Any], list[str], list[str]]:
+    """The friction claims judged under the configured model (``rows``) and each model draw:
+    their numbers, report lines and a figure of v_h against mu with the models' range."""
+    def place(r: dict) -> tuple:
+        return r["terrain"], r["terrain_seed"], round(r["x_m"], 9), round(r["y_m"], 9), r["config"]["contact.friction_mu"]
+
+    configured = {place(r): r for r in rows}
+    judged = []
+    for m, mine in sorted({0: rows, **models}.items()):
+        series = _series(mine, "contact.friction_mu")
+        rocks = [s for s in series if s.size_cm is not None]
+        mu_all = np.unique(np.concatenate([s.x for s in series])) if series else np.array([])
+        # A model's factors, from any of its runs against the configured run of the same place and mu.
+        r, c = next(((r, configured[place(r)]) for r in mine if place(r) in configured), (None, None))
+        factors = {name: (r["config"][key] / c["config"][key] if r else math.nan) for key, name in _MODEL_KEYS}
+        angle, _ = _angle_claim(series)
+        judged.append({"model": m, "runs_ok": len(mine), "factors": factors,
+                       "rtol": mine[0]["config"]["integrator.rtol"] if mine else None,
+                       "spread": _size_against_mu(rocks, mu_all), "angle_law": angle["holds"],
+                       "angle_max_abs_deviation_deg": max((v["max_abs_deviation_deg"] for v in angle["per_series"].values()),
+                                                          default=None),
+                       "monotonic_in_size_at_mu": _monotonic_in_size(rocks, mu_all)})
+    for j in judged:
+        sp = j["spread"]
+        j["ratio"] = sp["mean_range_across_terrains_m_s"] / sp["mean_range_across_mu_m_s"] if sp else None
+    spreads = [j["spread"] for j in judged if j["spread"] is not None]
+    wins = sum(sp["holds"] for sp in spreads)
+    ratios = [j["ratio"] for j in judged if j["ratio"] is not None]
+    lines = ["", f"### The sweep under {len(models)} model draws", "",
+             "The same sweep under each model draw of the part's `perturb` block (Young's modulus, damping, "
+             "v_eps and rtol from the uncertainty model of `hop takeoff --ensemble`, a Latin hypercube), "
+             "the claims above judged again under each (model 0: the configured one):", "",
+             "| model | E x | damping x | v_eps x | rtol | runs | v_h range over terrains (m/s) | over mu (m/s) | "
+             "size moves v_h more than mu | angle law (max \\|dev\\|, deg) | monotonic in size at |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for j in judged:
+        f, sp = j["factors"], j["spread"]
+        lines.append(f"| {j['model']} | {f['E']:.3f} | {f['damping']:.3f} | {f['v_eps']:.3f} | {_fmt(j['rtol'], 2)} | "
+                     f"{j['runs_ok']} | " + (f"{sp['mean_range_across_terrains_m_s']:.5f} | {sp['mean_range_across_mu_m_s']:.5f} | "
+                                           f"{'yes' if sp['holds'] else 'no'}" if sp else "n/a | n/a | n/a") +
+                     f" | {'yes' if j['angle_law'] else 'no'} ({_fmt(j['angle_max_abs_deviation_deg'], 2)}) | "
+                     f"{len(j['monotonic_in_size_at_mu'])} mu |")
+    lines += ["", f"- Rock size moves v_h more than mu does: holds under {wins} of {len(spreads)} models "
+              + (f"(range over terrains / range over mu: {min(ratios):.2f} .. {max(ratios):.2f}"
+                 + (f", configured {judged[0]['ratio']:.2f}" if judged[0]["ratio"] is not None else "") + ")."
+                 if ratios else "."),
+              f"- Angle law: holds under {sum(j['angle_law'] for j in judged)} of {len(judged)} models.",
+              f"- No monotonic relation between v_h and rock size: holds under "
+              f"{sum(not j['monotonic_in_size_at_mu'] for j in judged)} of {len(judged)} models."]
+    numbers = {"per_model": judged, "size_wins": wins, "judged": len(spreads)}
+    return numbers, lines, _models_figure(part, rows, models, folder)
+
+
+def _models_figure(part, rows: list[dict], models: dict[int, list[dict]], folder: pathlib.Path) -> list[str]:
+    """v_h against mu on each terrain: the configured model's line and the range of the model draws."""
+    drawn: dict[tuple, list[float]] = {}
+    for s in _series([r for mine in models.values() for r in mine], "contact.friction_mu"):
+        for mu, v_h in zip(s.x, s.v_h):
+            drawn.setdefault((s.place, float(mu)), []).append(float(v_h))
+    fig, ax = figure()
+    for s in _series(rows, "contact.friction_mu"):
+        spans = [drawn.get((s.place, float(mu)), []) for mu in s.x]
+        line, = ax[0, 0].plot(s.x, s.v_h, "o-", ms=4, label=s.label)
+        ax[0, 0].fill_between(s.x, [min(v, default=np.nan) for v in spans], [max(v, default=np.nan) for v in spans],
+                              color=line.get_color(), alpha=0.2, lw=0)
+    ax[0, 0].set(xlabel="friction coefficient mu", ylabel="take-off speed v_h (m/s)",
+                 title=f"Take-off speed against friction, with the range of {len(models)} model draws")
+    ax[0, 0].legend(fontsize=7, title="terrain", title_fontsize=7)
+    caption(fig, part, rows, extra=(f"lines: the configured model; bands: min to max of "
+                                    f"{sum(map(len, models.values()))} more runs under the model draws",))
+    return save(fig, folder, f"{part.name}_vh_vs_mu_models")
 
 
 def _friction_figures(part, rows: list[dict], series: list[Series], rocks: list[Series], mu_all: np.ndarray,
@@ -212,22 +302,14 @@ def _friction_claims(series: list[Series], rocks: list[Series],
     lines = [f"- Angle law (paper Fig. 4: all 13 values on all six terrains agree with arccot(mu)): "
              f"{_verdict(angle['holds'])} on our terrains."]
     lines += angle_lines
-    sizes = sorted({s.size_cm for s in rocks})
-    if len(sizes) >= 2:
-        common = [mu for mu in mu_all if all(np.isclose(s.x, mu).any() for s in rocks)]
-        across_terrains = [np.ptp([s.v_h[np.isclose(s.x, mu)][0] for s in rocks]) for mu in common]
-        across_mu = [np.ptp(s.v_h) for s in rocks]
-        size_wins = float(np.mean(across_terrains)) > float(np.mean(across_mu))
-        numbers["spread"] = {"mean_range_across_terrains_m_s": float(np.mean(across_terrains)),
-                             "mean_range_across_mu_m_s": float(np.mean(across_mu)), "holds": size_wins}
-        lines.append(f"- Rock size moves v_h more than mu does (paper Figs. 5-6): {_verdict(size_wins)}: "
-                     f"v_h ranges over the terrains by {np.mean(across_terrains):.5f} m/s on average (at fixed mu), "
-                     f"over mu by {np.mean(across_mu):.5f} m/s (on a fixed terrain).")
-    if len(sizes) >= 3:
-        by_size = sorted(rocks, key=lambda s: s.size_cm)
-        monotonic = [float(mu) for mu in mu_all
-                     if all(np.isclose(s.x, mu).any() for s in by_size)
-                     and strictly_monotonic([s.v_h[np.isclose(s.x, mu)][0] for s in by_size])]
+    spread = _size_against_mu(rocks, mu_all)
+    if spread is not None:
+        numbers["spread"] = spread
+        lines.append(f"- Rock size moves v_h more than mu does (paper Figs. 5-6): {_verdict(spread['holds'])}: "
+                     f"v_h ranges over the terrains by {spread['mean_range_across_terrains_m_s']:.5f} m/s on average "
+                     f"(at fixed mu), over mu by {spread['mean_range_across_mu_m_s']:.5f} m/s (on a fixed terrain).")
+    if len({s.size_cm for s in rocks}) >= 3:
+        monotonic = _monotonic_in_size(rocks, mu_all)
         numbers["monotonic_in_size_at_mu"] = monotonic
         lines.append(f"- No monotonic relation between v_h and rock size (paper §2.2): "
                      f"{_verdict(not monotonic)}: v_h is monotonic in rock size at "
@@ -245,6 +327,27 @@ def _friction_claims(series: list[Series], rocks: list[Series],
                  + ", ".join(f"{lbl}: {_trend(t['rho_vh_mu'])} "
                              f"({100 * t['vh_relative_range']:.1f}% range)" for lbl, t in trends.items()) + ".")
     return numbers, lines
+
+
+def _size_against_mu(rocks: list[Series], mu_all: np.ndarray) -> dict[str, Any] | None:
+    """Paper Figs. 5-6: v_h's range over the rock terrains at each mu they share (mean over mu)
+    against its range over mu on each terrain (mean over terrains); None for fewer than two
+    rock sizes."""
+    if len({s.size_cm for s in rocks}) < 2:
+        return None
+    common = [mu for mu in mu_all if all(np.isclose(s.x, mu).any() for s in rocks)]
+    across_terrains = float(np.mean([np.ptp([s.v_h[np.isclose(s.x, mu)][0] for s in rocks]) for mu in common]))
+    across_mu = float(np.mean([np.ptp(s.v_h) for s in rocks]))
+    return {"mean_range_across_terrains_m_s": across_terrains, "mean_range_across_mu_m_s": across_mu,
+            "holds": across_terrains > across_mu}
+
+
+def _monotonic_in_size(rocks: list[Series], mu_all: np.ndarray) -> list[float]:
+    """The values of mu at which v_h is strictly monotonic in rock size over every rock terrain."""
+    by_size = sorted(rocks, key=lambda s: s.size_cm)
+    return [float(mu) for mu in mu_all
+            if all(np.isclose(s.x, mu).any() for s in by_size)
+            and strictly_monotonic([s.v_h[np.isclose(s.x, mu)][0] for s in by_size])]
 
 
 def positions(part, rows: list[dict], folder: pathlib.Path) -> PartReport:

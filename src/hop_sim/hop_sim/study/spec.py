@@ -72,6 +72,11 @@ model, nested in pose). The rover is placed again at rest for every draw. The
 run's ``perturbation`` (spot, pose and model numbers, tilt) is stored with its row; the report's
 variance decomposition is ``report.sensitivity``'s.
 
+A friction sweep (``analysis: friction``) takes a ``perturb`` block of model draws alone,
+``perturb: {models: 8, seed: 0}``: each grid point runs as configured (model 0) and under each
+model draw (``1 + models`` runs, at the configured pose), the same Latin hypercube as above, so
+that the report can judge the sweep's conclusions under every model.
+
 ``positions`` omitted: the configured start (``start.x_m``, ``start.y_m``, ``start.yaw_rad``;
 by default the terrain origin, as in the paper). ``random``: ``N`` positions uniform on the
 terrain square less ``margin_m`` (default 0.25 m; at least the rover's hull radius, so the rover
@@ -365,11 +370,12 @@ def _part(where: str, raw: Any, names: set[str]) -> Part:
         raise StudyError(f"{where}: " + ("analysis: control needs a control block (targets_m, ...)" if "control" not in raw
                                          else "control: only for analysis: control"))
     control = parse_control(f"{where}.control", raw["control"]) if "control" in raw else None
-    if (analysis == "sensitivity") != ("perturb" in raw):
-        raise StudyError(f"{where}: " + ("analysis: sensitivity needs a perturb block (poses, models, seed)"
-                                         if "perturb" not in raw else "perturb: only for analysis: sensitivity"))
-    perturb = _perturb(f"{where}.perturb", raw["perturb"]) if "perturb" in raw else None
-    if perturb is not None:
+    if analysis == "sensitivity" and "perturb" not in raw:
+        raise StudyError(f"{where}: analysis: sensitivity needs a perturb block (poses, models, seed)")
+    if "perturb" in raw and analysis not in ("sensitivity", "friction"):
+        raise StudyError(f"{where}: perturb: only for analysis: sensitivity or friction")
+    perturb = _perturb(f"{where}.perturb", raw["perturb"], analysis) if "perturb" in raw else None
+    if perturb is not None and analysis == "sensitivity":
         if grid:
             raise StudyError(f"{where}: analysis: sensitivity takes no grid (one configuration, spots x draws)")
         if not (positions.random or positions.points):
@@ -381,12 +387,17 @@ def _part(where: str, raw: Any, names: set[str]) -> Part:
     return Part(name, analysis, tuple(terrains), tuple(seeds), overrides, grid, positions, fit, control, perturb)
 
 
-def _perturb(where: str, raw: Any) -> Perturb:
+def _perturb(where: str, raw: Any, analysis: str) -> Perturb:
+    """A sensitivity part's poses and models, or a friction sweep's models (poses 0)."""
+    keys = ("poses", "models") if analysis == "sensitivity" else ("models",)
     if not isinstance(raw, Mapping):
-        raise StudyError(f"{where}: must be a mapping with poses, models and seed")
+        raise StudyError(f"{where}: must be a mapping with {' and '.join(keys)} and seed")
+    if analysis != "sensitivity" and "poses" in raw:
+        raise StudyError(f"{where}.poses: a friction sweep draws models only, at the configured pose "
+                         "(pose draws are for analysis: sensitivity)")
     unknown(where, raw, PERTURB_KEYS)
-    counts = {}
-    for key in ("poses", "models"):
+    counts = {"poses": 0}
+    for key in keys:
         if key not in raw:
             raise StudyError(f"{where}: needs {key}: N (draws, 2 .. {MAX_DRAWS})")
         counts[key] = number(f"{where}.{key}", raw[key], integer=True, minimum=2, maximum=MAX_DRAWS)
@@ -498,7 +509,7 @@ def _run_count(part: Part) -> int:
         headings = 1 if part.control.headings_rad is None else len(part.control.headings_rad)
         count *= headings * len(part.control.targets_m) * len(part.control.methods)
     if part.perturb is not None:
-        count *= 1 + part.perturb.poses * part.perturb.models
+        count *= 1 + max(part.perturb.poses, 1) * part.perturb.models
     return count
 
 
@@ -541,16 +552,18 @@ def _expand(study: Study, file_layer: dict[str, Any]) -> Iterator[Run]:
 
 def _perturbed(where: str, part: Part, file_layer: dict[str, Any], overrides: dict[str, Any], cfg: dict[str, Any],
                spot: int, index: int) -> Iterator[Run]:
-    """A sensitivity part's runs at one spot (``cfg``): the configured one (pose 0, model 0),
-    then every pose draw with every model draw. The tilt is not a configuration key: it is the
-    run's ``perturbation``, and part of its id."""
-    if cfg["gravity.model"] != "uniform":
+    """A perturbed part's runs at one spot and grid point (``cfg``): the configured one (pose 0,
+    model 0), then every pose draw with every model draw (with no pose draws, every model draw
+    at pose 0). The tilt is not a configuration key: it is the run's ``perturbation``, and part
+    of its id."""
+    if part.perturb.poses and cfg["gravity.model"] != "uniform":
         raise StudyError(f"{where}: analysis: sensitivity tilts uniform gravity only; gravity.model = "
                          f"{cfg['gravity.model']!r}")
     preset, terrain_seed = cfg["terrain.preset"], cfg["terrain.seed"]
     models = [part.perturb.model(cfg, m) for m in range(1, part.perturb.models + 1)]
-    draws = [(0, 0, {}, {})] + [(p, m, part.perturb.pose(cfg, terrain_seed, preset, spot, p), models[m - 1])
-                                for p in range(1, part.perturb.poses + 1) for m in range(1, part.perturb.models + 1)]
+    poses = [(p, part.perturb.pose(cfg, terrain_seed, preset, spot, p)) for p in range(1, part.perturb.poses + 1)]
+    draws = [(0, 0, {}, {})] + [(p, m, pose, models[m - 1])
+                                for p, pose in (poses or [(0, {})]) for m in range(1, part.perturb.models + 1)]
     for p, m, pose, model in draws:
         moved, (tilt_x, tilt_y) = uncertainty.split_tilt(pose)
         mine = {**overrides, **moved, **model}
