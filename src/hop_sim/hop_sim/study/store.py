@@ -11,8 +11,8 @@ and a killed writer leaves every committed row intact):
   ``error``, ``v_h_m_s``, ``theta_h_rad``, ``takeoff_time_s`` (since the brake started),
   ``micro_contacts``, take-off velocity ``vx_m_s`` ... and position ``takeoff_x_m`` ...,
   ``rhs_evaluations``, ``wall_time_s`` (the whole run), ``settle_wall_time_s`` (its settling),
-  ``worker`` (host:pid) and ``finished_utc``. A run of an ``analysis: sensitivity`` part adds
-  its ``perturbation`` (``spot``, ``pose``, ``model``, 0 for the configured one, and the ground's
+  ``worker`` (host:pid) and ``finished_utc``. A run of an ``analysis: sensitivity`` part (or of
+  a friction sweep with model draws) adds its ``perturbation`` (``spot``, ``pose``, ``model``, 0 for the configured one, and the ground's
   ``tilt_x_rad``, ``tilt_y_rad``) and what holds the rover at its start (``sim.support``):
   ``support_rocks``, ``support_ground`` (1 on the ground plane), ``support_kind``,
   ``support_tilt_deg``, ``support_depth_m``; other runs leave these empty.
