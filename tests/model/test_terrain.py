@@ -223,6 +223,26 @@ def test_gap_is_negative_exactly_when_the_rover_overlaps_the_terrain(coarse, dep
     assert all(overlaps) if depth_m > 0 else not any(overlaps)
 
 
+def test_the_gap_does_not_depend_on_the_pose_the_terrain_first_saw_the_rover_at():
+    """The rover's hull topology is found at the first pose the terrain sees and reused: it is
+    the same whatever that pose (faces, edges and fans in the rover's own vertex numbering), so
+    two terrains that met the rover at different poses give every gap to the bit (a rest
+    prediction once differed by 2e-5 m between the node and a worker process for this)."""
+    from hop_sim.model.rockpack import HullTopology
+
+    rng = np.random.default_rng(5)
+    first, second, *poses = [placed_cube(*rng.uniform(-0.5, 0.5, 2), 0.02, Rotation.random(rng=rng).as_matrix())
+                             for _ in range(12)]
+    a, b = HullTopology.of(first.vertices), HullTopology.of(second.vertices)
+    for name in ("faces", "edges", "fans"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    one, other = make_terrain("rocks_11_12cm", seed=0), make_terrain("rocks_11_12cm", seed=0)
+    one.gap(first.vertices)
+    other.gap(second.vertices)
+    gaps = [(one.gap(p.vertices), other.gap(p.vertices)) for p in poses]
+    assert all(g == h for g, h in gaps) and len({g for g, _ in gaps}) == len(poses)
+
+
 def test_gap_is_lipschitz_along_a_path_through_contact(coarse):
     # The separating-axis value moves by at most the translation plus (lever arm) x rotation.
     rng = np.random.default_rng(3)

@@ -167,18 +167,25 @@ class HullTopology:
 
     @classmethod
     def of(cls, vertices: NDArray[np.float64]) -> HullTopology:
+        """The topology of ``vertices`` (n, 3), in their own numbering only: the hull's faces,
+        each from its lowest vertex row on (still counter-clockwise) and in order of their rows,
+        then the edges and fans from those. The hull's own numbering and face order follow the
+        pose the vertices are seen at; this does not, so that every gap of the rover is computed
+        in the same order whichever pose its topology was first found at."""
         poly = ConvexPolyhedron.from_vertices(vertices)
         # from_vertices keeps the hull's vertices only, copied: find each one's row.
         row = np.array([np.flatnonzero((vertices == p).all(axis=1))[0] for p in poly.vertices])
-        faces = np.array([row[f[[0, len(f) // 3, 2 * len(f) // 3]]] for f in poly.faces])
-        edges = _face_edges(poly.faces)
-        dirs = unit(poly.vertices[edges[:, 1]] - poly.vertices[edges[:, 0]])
-        around = [[f for f, face in enumerate(poly.faces) if set(e) <= set(face)] for e in edges]
-        around += [[f for f, face in enumerate(poly.faces) if v in face] for v in range(len(poly.vertices))]
+        polygons = [row[np.asarray(f)] for f in poly.faces]
+        polygons = sorted((np.roll(f, -int(np.argmin(f))) for f in polygons), key=tuple)
+        faces = np.array([f[[0, len(f) // 3, 2 * len(f) // 3]] for f in polygons])
+        edges = _face_edges(polygons)
+        dirs = unit(vertices[edges[:, 1]] - vertices[edges[:, 0]])
+        around = [[f for f, face in enumerate(polygons) if set(e) <= set(face)] for e in edges]
+        around += [[f for f, face in enumerate(polygons) if v in face] for v in sorted(row)]
         width = max(len(a) for a in around)
         fans = np.array([a + [a[0]] * (width - len(a)) for a in around])
         centred = vertices - vertices.mean(axis=0)
-        return cls(centred @ centred.T, faces, row[edges[_direction_classes(dirs)]], fans)
+        return cls(centred @ centred.T, faces, edges[_direction_classes(dirs)], fans)
 
 
 class PackedRocks(NamedTuple):
