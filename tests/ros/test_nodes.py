@@ -181,6 +181,7 @@ def test_the_simulator_serves_its_names_with_reliable_streams_and_latched_events
      "controller: gravity.body = 'vesta': must be none, kamooalewa, ryugu, bennu"),
     (CONTROLLER, ["-p", "model_config:=/nonexistent.yaml"],
      "controller: model_config = '/nonexistent.yaml': /nonexistent.yaml: cannot read"),
+    (CONTROLLER, ["-p", "rest_workers:=-2"], "controller: rest_workers = -2: must be an integer >= 0"),
 ])
 def test_a_bad_parameter_at_start_is_one_line_naming_it_and_a_non_zero_exit(ros_env, processes, exe, args, message):
     proc = processes.start([exe, "--ros-args", *args], ros_env)

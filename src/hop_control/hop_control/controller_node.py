@@ -43,7 +43,9 @@ method or aim) ends at once, aborted with the reason. It shares the node's calib
 Parameters: ``hop_sim.control.settings.CONTROLLER_DEFAULTS`` (``beta_trial_rad_s2`` 20,
 ``beta_max_rad_s2`` 1000, ``omega_f0_rad_s`` 5000 rpm, ``t_c_s`` 0.05, ``g_m_s2`` 1e-4,
 ``calibration_radius_m`` 1.0, ``hop_timeout_s`` (wall time allowed per commanded hop) 120,
-``method`` "paper", ``hop_to_max_hops`` 10, ``hop_to_range_m`` 50), and the gravity model for
+``method`` "paper", ``hop_to_max_hops`` 10, ``hop_to_range_m`` 50), ``rest_workers`` (the
+processes the rest ensemble's hops run on, ``control.pool.MemberPool``: 0, the default, one per
+core; 1, none: the node runs them itself), and the gravity model for
 ``"shooting"``, named and validated as the simulator's configuration keys (``hop_sim.config``):
 ``gravity.model`` ("uniform": ``g_m_s2`` along -z; or "point_mass"), ``gravity.body`` ("none",
 or a preset of ``hop_sim.model.gravity.BODIES``), ``gravity.gm_m3_s2``, ``gravity.radius_m``,
@@ -73,6 +75,7 @@ from hop_sim import config, scenario
 from hop_sim.errors import ConfigError
 from hop_sim.control import strategy
 from hop_sim.control.planner import Calibration, PlanError, calibrate, choose_direction_for
+from hop_sim.control.pool import MemberPool, default_workers
 from hop_sim.control.settings import CONTROLLER_DEFAULTS, Settings
 from hop_sim.ros import standard
 from hop_sim.ros.names import EXECUTE_HOP, GET_ENTITY_STATE, HOP_TO, PLAN_HOP
@@ -102,7 +105,16 @@ class ControllerNode(Node):
             self.model = scenario.build(config.load(model_config or None))
         except ConfigError as exc:
             raise ConfigError("model_config", model_config, str(exc)) from None
+        workers = self.declare_parameter("rest_workers", 0).value
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+            raise ConfigError("rest_workers", workers, "must be an integer >= 0 (0: one worker per core, "
+                              "1: the rest ensemble in this process)")
         reject_unknown_parameters(self)
+        # The rest ensemble's hops run on worker processes, started now and held for the node's life.
+        workers = workers or default_workers()
+        self._rest_pool = MemberPool(self.model.config, workers) if workers > 1 else None
+        if self._rest_pool is not None:
+            self._rest_pool.start(strategy.RestUncertainty())
         # Set by run_node at SIGINT / SIGTERM: a request waiting on the simulator answers then.
         self.stopping = threading.Event()
         group = ReentrantCallbackGroup()
@@ -117,6 +129,12 @@ class ControllerNode(Node):
         self._hop_to_server = ActionServer(self, HopTo, HOP_TO, self._hop_to, callback_group=group,
                                            cancel_callback=lambda _goal: CancelResponse.ACCEPT)
         self.get_logger().info(f"controller ready: serving {PLAN_HOP} and {HOP_TO}")
+
+    def destroy_node(self) -> None:
+        pool = getattr(self, "_rest_pool", None)   # None too when the constructor refused its parameters
+        if pool is not None:
+            pool.close()
+        super().destroy_node()
 
     def _pose(self) -> tuple[float, float, tuple[float, float, float, float]]:
         """The rover's (x, y) and attitude quaternion (x, y, z, w), from the simulator."""
@@ -225,7 +243,7 @@ class ControllerNode(Node):
                                                    self.calibration, trial=self._trial)
                 if aim == "rest":
                     rest_of = strategy.rest_predictor(self.model.simulation, state, pair, sign, self.settings,
-                                                      self.calibration, trial=self._trial)
+                                                      self.calibration, trial=self._trial, pool=self._rest_pool)
                     plan, rest = strategy.plan_rest(request.target_distance, self.calibration, predict, rest_of,
                                                     self.settings)
                     response.predicted_rest_distance = rest.median_m
@@ -307,7 +325,7 @@ class ControllerNode(Node):
                 self.model.simulation, self.gravity, state, lambda _state, pair, sign, beta: self._landed(pair, sign, beta),
                 (goal.x, goal.y), goal.tolerance, budget, method, aim, self.settings, on_leg=on_leg,
                 stopping=lambda: self.stopping.is_set() or goal_handle.is_cancel_requested,
-                calibration=self.calibration, calibrated_from=self._trial)
+                calibration=self.calibration, calibrated_from=self._trial, pool=self._rest_pool)
             self.calibration, self._trial = ended.calibration, ended.calibrated_from
             rest = self._entity().pose.position
             result.success, result.reason = ended.success, ended.reason

@@ -303,36 +303,56 @@ class RestPrediction:
         return tuple(float(v) for v in np.median(np.asarray(self.rest_points), axis=0))
 
 
+def member_k(member: HopSimulation, again: TrialStart, beta_trial: float, settings: Settings) -> float:
+    """A rest-ensemble member's own k from the trial ``again`` at ``beta_trial``; NaN when its
+    trial does not take off (that member is no model of this rover)."""
+    try:
+        return _calibration(run_hop(member, again.state, again.pair, again.sign, beta_trial, settings,
+                                    "takeoff")).k_m_s
+    except PlanError:
+        return math.nan
+
+
+def member_rest(member: HopSimulation, state: np.ndarray, pair: str, sign: float, beta: float,
+                settings: Settings) -> tuple[float, float, tuple[float, float, float]] | None:
+    """A rest-ensemble member's hop at ``beta`` followed to rest: (first-touchdown distance,
+    rest distance, rest point), or None when it did not touch down or come to rest."""
+    result = run_hop(member, state, pair, sign, beta, settings, "rest").result
+    if result.touchdown is None or result.settled is None:
+        return None
+    return (result.touchdown.distance_m, result.settled.distance_m,
+            tuple(float(v) for v in result.settled.position_m))
+
+
 def rest_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
                    calibration: Calibration, uncertainty: RestUncertainty = RestUncertainty(),
-                   trial: TrialStart | None = None):
+                   trial: TrialStart | None = None, pool=None):
     """``predict(beta) -> RestPrediction``: the ensemble of ``uncertainty`` around ``sim``, each
     member corrected by the trial (``calibration``, measured; each member makes ``trial`` again,
-    by default from ``state`` with ``pair`` and ``sign``) and followed from ``state`` to rest."""
-    members = member_simulations(sim, uncertainty)
+    by default from ``state`` with ``pair`` and ``sign``) and followed from ``state`` to rest.
+    ``pool``: a ``control.pool.MemberPool`` of ``sim``'s configuration to run the members' hops
+    on (the same results); None: one after the other, here."""
     beta_trial = calibration.beta_trial_rad_s2
     again = trial or TrialStart(state, pair, sign)
-    ratios = []
-    for member in members:
-        try:
-            own = _calibration(run_hop(member, again.state, again.pair, again.sign, beta_trial, settings, "takeoff"))
-            ratios.append(calibration.k_m_s / own.k_m_s)
-        except PlanError:
-            ratios.append(math.nan)     # a member whose trial does not take off is no model of this rover
+    if pool is None:
+        members = member_simulations(sim, uncertainty)
+
+        def each(job, jobs: list[tuple | None]) -> list:
+            """``job(member i, *jobs[i])`` for every member (None where ``jobs[i]`` is None)."""
+            return [None if args is None else job(member, *args) for member, args in zip(members, jobs)]
+    else:
+        def each(job, jobs: list[tuple | None]) -> list:
+            return pool.map(uncertainty, job, jobs)
+    ratios = [calibration.k_m_s / own for own in each(member_k, [(again, beta_trial, settings)] * uncertainty.members)]
 
     def predict(beta: float) -> RestPrediction:
-        touchdown, rest, points, unsettled = [], [], [], 0
-        for member, ratio in zip(members, ratios):
-            result = None if math.isnan(ratio) else run_hop(member, state, pair, sign, beta * ratio, settings,
-                                                            "rest").result
-            if result is None or result.touchdown is None or result.settled is None:
-                unsettled += 1
-                continue
-            touchdown.append(result.touchdown.distance_m)
-            rest.append(result.settled.distance_m)
-            points.append(tuple(float(v) for v in result.settled.position_m))
-        if len(rest) < (len(members) + 1) // 2:
-            raise PlanError(f"only {len(rest)} of {len(members)} predicted hops at beta = {beta:.4g} rad/s^2 "
+        outcomes = each(member_rest, [None if math.isnan(ratio) else (state, pair, sign, beta * ratio, settings)
+                                      for ratio in ratios])
+        held = [o for o in outcomes if o is not None]
+        touchdown, rest, points = [o[0] for o in held], [o[1] for o in held], [o[2] for o in held]
+        unsettled = len(outcomes) - len(held)
+        if len(rest) < (len(outcomes) + 1) // 2:
+            raise PlanError(f"only {len(rest)} of {len(outcomes)} predicted hops at beta = {beta:.4g} rad/s^2 "
                             f"came to rest within hop.max_time_s")
         return RestPrediction(beta, tuple(touchdown), tuple(rest), tuple(points), unsettled)
     return predict
@@ -573,7 +593,8 @@ def check_goal(x_m: float, y_m: float, tolerance_m: float, max_hops: int, from_x
 def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop, goal_xy, tolerance_m: float,
              max_hops: int, method: str, aim: str, settings: Settings,
              uncertainty: RestUncertainty = RestUncertainty(), on_leg=None, stopping=None,
-             calibration: Calibration | None = None, calibrated_from: TrialStart | None = None) -> Traverse:
+             calibration: Calibration | None = None, calibrated_from: TrialStart | None = None,
+             pool=None) -> Traverse:
     """Hop from ``state`` (the rover at rest) towards ``goal_xy`` until it rests within
     ``tolerance_m`` of it or ``max_hops`` hops (trials included) are spent.
 
@@ -586,8 +607,8 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
     started. ``hop(state, pair, sign, beta) -> Landed`` commands a hop from the rover's
     ``state`` (``simulated_hop`` in a study; the simulator's action in the node, where the
     simulator holds the state); ``model`` and ``gravity`` are the planners'.
-    ``on_leg(leg)``: called after each hop; ``stopping()``: true ends the traverse unfinished.
-    A plan refused on a real hop's calibration makes the next leg a trial hop; refused on a
+    ``on_leg(leg)``: called after each hop; ``stopping()``: true ends the traverse unfinished;
+    ``pool``: where the rest ensemble runs (``rest_predictor``). A plan refused on a real hop's calibration makes the next leg a trial hop; refused on a
     trial's, it ends the traverse with that reason. ``calibration`` (made by a hop from
     ``calibrated_from``): one to start with, used where it is valid."""
     check_method(method)
@@ -619,7 +640,7 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
                 touchdown = model_predictor(model, state, pair, sign, settings, calibration, trial=calibrated_from)
                 if aim == "rest":
                     rest_of = rest_predictor(model, state, pair, sign, settings, calibration, uncertainty,
-                                             trial=calibrated_from)
+                                             trial=calibrated_from, pool=pool)
                     beta, aimed = plan_rest(distance, calibration, touchdown, rest_of, settings)[0].beta_rad_s2, distance
                 else:
                     beta, aimed = plan_model(distance, calibration, touchdown, settings).beta_rad_s2, distance

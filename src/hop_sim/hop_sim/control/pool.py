@@ -1,0 +1,110 @@
+"""The rest ensemble's member hops on worker processes (``MemberPool``).
+
+A rest-aimed plan (``strategy.rest_predictor``, ``strategy.plan_rest``) runs 12 members' trials
+and up to three rounds of 12 hops followed to rest, one after the other: 10-40 s on one core.
+The members are independent, so the controller node hands them to a pool of processes. A
+simulation does not travel between processes (its polyhedra refuse to be rebuilt by pickle);
+the configuration does: each worker builds the model from it (``scenario.build``) and the
+members from the model (``strategy.member_simulations``) once per ensemble, and runs member
+i's hop there. The build is deterministic and a terrain's arithmetic does not depend on what
+it computed before (``rockpack.HullTopology``), so a member's hop is the one the node would
+have run itself, to the bit.
+
+The workers are forked from a server that imported this module (numpy, scipy, numba and the
+simulation) once; they leave Ctrl-C to the process that started them.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import multiprocessing
+import os
+import signal
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from hop_sim import scenario
+from hop_sim.control.planner import PlanError
+
+__all__ = ["MemberPool", "default_workers"]
+
+
+def default_workers() -> int:
+    """One worker per core this process may run on."""
+    return len(os.sched_getaffinity(0))
+
+
+def _ignore_interrupts() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@functools.lru_cache(maxsize=4)
+def _members(config_json: str, uncertainty) -> list:
+    from hop_sim.control import strategy
+
+    return strategy.member_simulations(scenario.build(json.loads(config_json)).simulation, uncertainty)
+
+
+def _warm(config_json: str, uncertainty) -> None:
+    """Build the members and run the model's configured take-off once, loading the compiled
+    kernels a member's hop uses; a warm-up that fails leaves them to load at the first hop."""
+    try:
+        _members(config_json, uncertainty)
+        scenario.build(json.loads(config_json)).run(follow="takeoff")
+    except Exception:  # noqa: BLE001 - an optimisation only
+        pass
+
+
+def _job(config_json: str, uncertainty, index: int, job, args: tuple):
+    return job(_members(config_json, uncertainty)[index], *args)
+
+
+class MemberPool:
+    """``workers`` processes that run rest-ensemble members of the model ``cfg`` (a
+    ``config.load`` result, the model's ``Scenario.config``). Started on first use; ``close``
+    ends them."""
+
+    def __init__(self, cfg: dict[str, Any], workers: int) -> None:
+        if not (isinstance(workers, int) and workers >= 1):
+            raise ValueError(f"workers = {workers!r}: must be an integer >= 1")
+        self.workers = workers
+        self._config_json = json.dumps(cfg, sort_keys=True)
+        self._executor: ProcessPoolExecutor | None = None
+
+    def start(self, uncertainty) -> None:
+        """Start the workers now, each building ``uncertainty``'s members (and loading the
+        compiled kernels) while the caller goes on, so that the first plan does not wait for them."""
+        if self._executor is None:
+            context = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload([__name__, "hop_sim.control.strategy"])
+            self._executor = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_ignore_interrupts)
+            for _ in range(self.workers):
+                self._executor.submit(_warm, self._config_json, uncertainty)
+
+    def map(self, uncertainty, job, jobs: list[tuple | None]) -> list:
+        """``job(member i, *jobs[i])`` for each member i of ``uncertainty``'s ensemble, on the
+        workers (None where ``jobs[i]`` is None), in member order. A worker that dies is a
+        ``PlanError``; the pool starts afresh on the next call."""
+        self.start(uncertainty)
+        futures = []
+        try:
+            futures = [None if args is None else self._executor.submit(_job, self._config_json, uncertainty, i, job, args)
+                       for i, args in enumerate(jobs)]
+            return [None if f is None else f.result() for f in futures]
+        except BrokenProcessPool:
+            self.close()
+            raise PlanError("a worker of the rest ensemble died (killed, out of memory, or unable to start); "
+                            "the next plan starts new ones") from None
+        except BaseException:
+            for f in futures:
+                if f is not None:
+                    f.cancel()
+            raise
+
+    def close(self) -> None:
+        """End the workers (the members they were running are dropped)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
