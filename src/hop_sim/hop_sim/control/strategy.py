@@ -593,8 +593,7 @@ def check_goal(x_m: float, y_m: float, tolerance_m: float, max_hops: int, from_x
 def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop, goal_xy, tolerance_m: float,
              max_hops: int, method: str, aim: str, settings: Settings,
              uncertainty: RestUncertainty = RestUncertainty(), on_leg=None, stopping=None,
-             calibration: Calibration | None = None, calibrated_from: TrialStart | None = None,
-             pool=None) -> Traverse:
+             calibration: Calibration | None = None, calibrated_from: TrialStart | None = None, pool=None) -> Traverse:
     """Hop from ``state`` (the rover at rest) towards ``goal_xy`` until it rests within
     ``tolerance_m`` of it or ``max_hops`` hops (trials included) are spent.
 
