@@ -12,7 +12,8 @@ Entries: ``takeoff`` (bench_takeoff.py), ``placement`` (bench_settle.py), ``cont
 (bench_terrain.py), ``study`` (``hop study`` on the paper's study whole, start to exit, about 30 s, and
 the floor its rows imply), ``mujoco`` (bench_mujoco.py; needs ``benchmarks/requirements.txt``),
 ``cluster`` (bench_cluster.py), ``ensemble`` (bench_ensemble.py: 32 perturbed take-offs on the
-11-12 cm rocks, the pool's start included). Not here, because no short version says anything: the soak
+11-12 cm rocks, the pool's start included), ``rest_plan`` (bench_rest_plan.py: a rest-aimed plan
+in one process and on the controller's worker pool). Not here, because no short version says anything: the soak
 (soak_plan_hop.py), the live node (bench_live_node.py), the whole hop (bench_hop.py) and the
 rotating bodies (bench_rotating.py).
 """
@@ -185,8 +186,12 @@ def ensemble() -> list[dict]:
     return importlib.import_module("bench_ensemble").quick()
 
 
+def rest_plan() -> list[dict]:
+    return importlib.import_module("bench_rest_plan").quick()
+
+
 ENTRIES = {"takeoff": takeoff, "placement": placement, "contact": contact, "study": study, "mujoco": mujoco,
-           "cluster": cluster, "ensemble": ensemble}
+           "cluster": cluster, "ensemble": ensemble, "rest_plan": rest_plan}
 
 
 def _value(v: float) -> str:
