@@ -3,6 +3,8 @@ the members run one after the other here, and a worker that dies is one line, no
 
 import os
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -74,3 +76,39 @@ def test_a_worker_that_dies_is_a_plan_error_and_the_next_call_starts_new_ones(re
 def test_a_pool_needs_a_worker():
     with pytest.raises(ValueError, match="workers = 0: must be an integer >= 1"):
         MemberPool(config.load(), 0)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] not in ("Z", "X")
+    except FileNotFoundError:
+        return False
+
+
+def test_the_workers_and_their_fork_server_end_with_a_process_killed_outright(tmp_path):
+    """A process that started a pool and is killed by SIGKILL leaves no process behind: its
+    workers see it gone (``pool.watch_owner``) and end, and the fork server with them."""
+    script = tmp_path / "owner.py"
+    script.write_text(
+        "import os, signal, sys\n"
+        "from multiprocessing import forkserver\n"
+        "from hop_sim import config\n"
+        "from hop_sim.control import strategy\n"
+        "from hop_sim.control.pool import MemberPool\n"
+        "if __name__ == '__main__':\n"
+        "    pool = MemberPool(config.load(), 2)\n"
+        "    u = strategy.RestUncertainty(members=2)\n"
+        "    pool.map(u, strategy.member_k, [None, None])\n"
+        "    pool.start(u)\n"
+        "    pids = [*pool._executor._processes, forkserver._forkserver._forkserver_pid]\n"
+        "    print(' '.join(map(str, pids)), flush=True)\n"
+        "    os.kill(os.getpid(), signal.SIGKILL)\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr
+    pids = [int(p) for p in proc.stdout.split()]
+    assert len(pids) == 3 and all(pid > 0 for pid in pids)
+    deadline = time.monotonic() + 20.0
+    while any(_alive(pid) for pid in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in pids)

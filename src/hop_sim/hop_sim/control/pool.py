@@ -11,7 +11,8 @@ it computed before (``rockpack.HullTopology``), so a member's hop is the one the
 have run itself, to the bit.
 
 The workers are forked from a server that imported this module (numpy, scipy, numba and the
-simulation) once; they leave Ctrl-C to the process that started them.
+simulation) once; they leave Ctrl-C to the process that started them, and end when it has
+ended, however it ended (``watch_owner``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ import json
 import multiprocessing
 import os
 import signal
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -28,7 +31,7 @@ from typing import Any
 from hop_sim import scenario
 from hop_sim.control.planner import PlanError
 
-__all__ = ["MemberPool", "default_workers"]
+__all__ = ["MemberPool", "default_workers", "watch_owner"]
 
 
 def default_workers() -> int:
@@ -36,8 +39,32 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0))
 
 
-def _ignore_interrupts() -> None:
+#: How often a worker looks whether the process that started its pool is still there (s).
+WATCH_S = 0.5
+
+
+def _gone(pid: int) -> bool:
+    """Whether process ``pid`` has ended (a zombie, ended but not yet reaped, counts)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] in ("Z", "X")
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return True
+
+
+def watch_owner(owner_pid: int) -> None:
+    """A pool worker's initializer: leave Ctrl-C to the process that started the pool
+    (``owner_pid``), and end this worker when that process has ended. A pool's workers wait on
+    a queue whose other end each of them holds too, so without this they would outlive an owner
+    killed outright (SIGKILL), and with them the fork server."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while not _gone(owner_pid):
+            time.sleep(WATCH_S)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="watch-owner", daemon=True).start()
 
 
 @functools.lru_cache(maxsize=4)
@@ -79,7 +106,8 @@ class MemberPool:
         if self._executor is None:
             context = multiprocessing.get_context("forkserver")
             context.set_forkserver_preload([__name__, "hop_sim.control.strategy"])
-            self._executor = ProcessPoolExecutor(self.workers, mp_context=context, initializer=_ignore_interrupts)
+            self._executor = ProcessPoolExecutor(self.workers, mp_context=context, initializer=watch_owner,
+                                                 initargs=(os.getpid(),))
             for _ in range(self.workers):
                 self._executor.submit(_warm, self._config_json, uncertainty)
 

@@ -31,7 +31,6 @@ import json
 import math
 import multiprocessing
 import os
-import signal
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -41,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from hop_sim import scenario
+from hop_sim.control.pool import watch_owner
 from hop_sim.errors import ConfigError, HopError
 from hop_sim.sim.hop import HopSimulation, Takeoff
 from hop_sim.sim.uncertainty import (MODEL_DRAWS, POSE_DRAWS, TILT_X, TILT_Y, UNCERTAINTY, Uncertainty, draws,
@@ -182,17 +182,13 @@ class EnsembleError(HopError, RuntimeError):
     """A worker process of the ensemble's pool died (killed, out of memory, or unable to start)."""
 
 
-def _ignore_interrupts() -> None:
-    """A worker leaves Ctrl-C to the process that started it, which stops the pool."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _pool(workers: int) -> ProcessPoolExecutor:
     """``workers`` processes forked from a server that has imported this module (and so numpy,
     scipy and numba) once; each loads the compiled kernels from numba's disk cache."""
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload([__name__])
-    return ProcessPoolExecutor(workers, mp_context=context, initializer=_ignore_interrupts)
+    # A worker leaves Ctrl-C to this process, which stops the pool, and ends when this process has.
+    return ProcessPoolExecutor(workers, mp_context=context, initializer=watch_owner, initargs=(os.getpid(),))
 
 
 def _pooled(cfg: dict[str, Any], built: scenario.Scenario, members: list[dict[str, float]],
