@@ -9,9 +9,10 @@ Run from the repository root, in the project's shell:
 
 Each terrain: the rover settled at the origin, the trial hop there, then ``strategy.plan_rest``
 to the target with 12 members (the node's default ``RestUncertainty``), once with the members
-run here one after the other and once on the pool (started and warmed first, as the node
-starts it with itself). Printed: both wall times, the speed-up, and whether the two plans are
-the same (beta and every member's rest, to the bit).
+run here one after the other, then twice on a pool: the first plan starts its workers, as a
+controller's first rest-aimed plan does, the second finds them running. Printed: the wall
+times, the speed-up, and whether the plans are the same (beta and every member's rest, to the
+bit).
 """
 
 from __future__ import annotations
@@ -37,22 +38,19 @@ def measure(preset: str = "flat", target_m: float = 2.0, workers: int | None = N
     touchdown = strategy.model_predictor(sim, state, pair, sign, settings, calibration)
     workers = workers or len(os.sched_getaffinity(0))
     pool = MemberPool(built.config, workers)
-    pool.start(uncertainty)
     plans, walls = [], []
     try:
-        pool.map(uncertainty, strategy.member_k,
-                 [(strategy.TrialStart(state, pair, sign), settings.beta_trial_rad_s2, settings)] * uncertainty.members)
-        for used in (None, pool):
+        for used in (None, pool, pool):   # here; on the pool as the first plan starts it; once it runs
             started = time.perf_counter()
             rest_of = strategy.rest_predictor(sim, state, pair, sign, settings, calibration, uncertainty, pool=used)
             plans.append(strategy.plan_rest(target_m, calibration, touchdown, rest_of, settings))
             walls.append(time.perf_counter() - started)
     finally:
         pool.close()
-    (plan, rest), (pooled_plan, pooled_rest) = plans
-    return {"preset": preset, "target_m": target_m, "workers": workers, "serial_s": walls[0], "pool_s": walls[1],
-            "speed_up": walls[0] / walls[1], "same": plan == pooled_plan and rest == pooled_rest,
-            "median_rest_m": rest.median_m, "beta": plan.beta_rad_s2}
+    return {"preset": preset, "target_m": target_m, "workers": workers, "serial_s": walls[0],
+            "first_pool_s": walls[1], "pool_s": walls[2], "speed_up": walls[0] / walls[2],
+            "same": plans[0] == plans[1] == plans[2], "median_rest_m": plans[0][1].median_m,
+            "beta": plans[0][0].beta_rad_s2}
 
 
 def quick() -> list[dict]:
@@ -63,7 +61,8 @@ def quick() -> list[dict]:
     for preset in ("flat", "rocks_11_12cm"):
         m = measure(preset)
         rows += [figure(f"rest-aimed plan, {preset}, one process", m["serial_s"], "s"),
-                 figure(f"  on {m['workers']} workers (MemberPool)", m["pool_s"], "s"),
+                 figure(f"  on {m['workers']} workers (MemberPool), the first, starting them", m["first_pool_s"], "s"),
+                 figure(f"  on {m['workers']} workers, the next", m["pool_s"], "s"),
                  figure("  the same plan", float(m["same"]), "bool", "= 1", m["same"])]
     return rows
 
@@ -77,7 +76,8 @@ def main() -> int:
     for preset in args.preset:
         m = measure(preset, args.target, args.workers)
         print(f"{preset}, {m['target_m']:g} m: one process {m['serial_s']:.2f} s, {m['workers']} workers "
-              f"{m['pool_s']:.2f} s (x{m['speed_up']:.2f}); the same plan: {m['same']} "
+              f"{m['pool_s']:.2f} s (x{m['speed_up']:.2f}; the first plan, starting them, {m['first_pool_s']:.2f} s); "
+              f"the same plan: {m['same']} "
               f"(beta {m['beta']:.4g} rad/s^2, median rest {m['median_rest_m']:.3f} m)")
     return 0
 

@@ -98,9 +98,7 @@ def test_the_workers_and_their_fork_server_end_with_a_process_killed_outright(tm
         "from hop_sim.control.pool import MemberPool\n"
         "if __name__ == '__main__':\n"
         "    pool = MemberPool(config.load(), 2)\n"
-        "    u = strategy.RestUncertainty(members=2)\n"
-        "    pool.map(u, strategy.member_k, [None, None])\n"
-        "    pool.start(u)\n"
+        "    pool.start(strategy.RestUncertainty(members=2))\n"
         "    pids = [*pool._executor._processes, forkserver._forkserver._forkserver_pid]\n"
         "    print(' '.join(map(str, pids)), flush=True)\n"
         "    os.kill(os.getpid(), signal.SIGKILL)\n")

@@ -44,8 +44,9 @@ Parameters: ``hop_sim.control.settings.CONTROLLER_DEFAULTS`` (``beta_trial_rad_s
 ``beta_max_rad_s2`` 1000, ``omega_f0_rad_s`` 5000 rpm, ``t_c_s`` 0.05, ``g_m_s2`` 1e-4,
 ``calibration_radius_m`` 1.0, ``hop_timeout_s`` (wall time allowed per commanded hop) 120,
 ``method`` "paper", ``hop_to_max_hops`` 10, ``hop_to_range_m`` 50), ``rest_workers`` (the
-processes the rest ensemble's hops run on, ``control.pool.MemberPool``: 0, the default, one per
-core; 1, none: the node runs them itself), and the gravity model for
+processes the rest ensemble's hops run on, ``control.pool.MemberPool``, started by the first
+rest-aimed plan: 0, the default, one per core; 1, none: the node runs them itself), and the
+gravity model for
 ``"shooting"``, named and validated as the simulator's configuration keys (``hop_sim.config``):
 ``gravity.model`` ("uniform": ``g_m_s2`` along -z; or "point_mass"), ``gravity.body`` ("none",
 or a preset of ``hop_sim.model.gravity.BODIES``), ``gravity.gm_m3_s2``, ``gravity.radius_m``,
@@ -110,11 +111,10 @@ class ControllerNode(Node):
             raise ConfigError("rest_workers", workers, "must be an integer >= 0 (0: one worker per core, "
                               "1: the rest ensemble in this process)")
         reject_unknown_parameters(self)
-        # The rest ensemble's hops run on worker processes, started now and held for the node's life.
+        # The rest ensemble's hops run on worker processes, started by the first rest-aimed plan
+        # (a controller that makes none carries none) and held for the node's life.
         workers = workers or default_workers()
         self._rest_pool = MemberPool(self.model.config, workers) if workers > 1 else None
-        if self._rest_pool is not None:
-            self._rest_pool.start(strategy.RestUncertainty())
         # Set by run_node at SIGINT / SIGTERM: a request waiting on the simulator answers then.
         self.stopping = threading.Event()
         group = ReentrantCallbackGroup()

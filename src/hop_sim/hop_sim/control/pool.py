@@ -90,8 +90,8 @@ def _job(config_json: str, uncertainty, index: int, job, args: tuple):
 
 class MemberPool:
     """``workers`` processes that run rest-ensemble members of the model ``cfg`` (a
-    ``config.load`` result, the model's ``Scenario.config``). Started on first use; ``close``
-    ends them."""
+    ``config.load`` result, the model's ``Scenario.config``). Started by ``start`` or on first
+    use; ``close`` ends them."""
 
     def __init__(self, cfg: dict[str, Any], workers: int) -> None:
         if not (isinstance(workers, int) and workers >= 1):
@@ -100,22 +100,24 @@ class MemberPool:
         self._config_json = json.dumps(cfg, sort_keys=True)
         self._executor: ProcessPoolExecutor | None = None
 
-    def start(self, uncertainty) -> None:
-        """Start the workers now, each building ``uncertainty``'s members (and loading the
-        compiled kernels) while the caller goes on, so that the first plan does not wait for them."""
+    def start(self, uncertainty=None) -> None:
+        """Start the workers now, unless they run already; with ``uncertainty``, each also builds
+        its members and loads the compiled kernels while the caller goes on, so that the first
+        plan does not wait for them."""
         if self._executor is None:
             context = multiprocessing.get_context("forkserver")
             context.set_forkserver_preload([__name__, "hop_sim.control.strategy"])
             self._executor = ProcessPoolExecutor(self.workers, mp_context=context, initializer=watch_owner,
                                                  initargs=(os.getpid(),))
-            for _ in range(self.workers):
-                self._executor.submit(_warm, self._config_json, uncertainty)
+            if uncertainty is not None:
+                for _ in range(self.workers):
+                    self._executor.submit(_warm, self._config_json, uncertainty)
 
     def map(self, uncertainty, job, jobs: list[tuple | None]) -> list:
         """``job(member i, *jobs[i])`` for each member i of ``uncertainty``'s ensemble, on the
         workers (None where ``jobs[i]`` is None), in member order. A worker that dies is a
         ``PlanError``; the pool starts afresh on the next call."""
-        self.start(uncertainty)
+        self.start()
         futures = []
         try:
             futures = [None if args is None else self._executor.submit(_job, self._config_json, uncertainty, i, job, args)
