@@ -31,7 +31,7 @@ from typing import Any
 from hop_sim import scenario
 from hop_sim.control.planner import PlanError
 
-__all__ = ["MemberPool", "default_workers", "watch_owner"]
+__all__ = ["MemberPool", "default_workers", "forked_pool", "watch_owner"]
 
 
 def default_workers() -> int:
@@ -67,11 +67,25 @@ def watch_owner(owner_pid: int) -> None:
     threading.Thread(target=watch, name="watch-owner", daemon=True).start()
 
 
+def forked_pool(workers: int, preload: list[str]) -> ProcessPoolExecutor:
+    """``workers`` processes forked from the fork server, which imports ``preload`` (when it is
+    not running yet) once for all of them; each worker leaves Ctrl-C to this process and ends
+    when this process has (``watch_owner``)."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(preload)
+    return ProcessPoolExecutor(workers, mp_context=context, initializer=watch_owner, initargs=(os.getpid(),))
+
+
+@functools.lru_cache(maxsize=4)
+def _model(config_json: str) -> scenario.Scenario:
+    return scenario.build(json.loads(config_json))
+
+
 @functools.lru_cache(maxsize=4)
 def _members(config_json: str, uncertainty) -> list:
     from hop_sim.control import strategy
 
-    return strategy.member_simulations(scenario.build(json.loads(config_json)).simulation, uncertainty)
+    return strategy.member_simulations(_model(config_json).simulation, uncertainty)
 
 
 def _warm(config_json: str, uncertainty) -> None:
@@ -79,7 +93,7 @@ def _warm(config_json: str, uncertainty) -> None:
     kernels a member's hop uses; a warm-up that fails leaves them to load at the first hop."""
     try:
         _members(config_json, uncertainty)
-        scenario.build(json.loads(config_json)).run(follow="takeoff")
+        _model(config_json).run(follow="takeoff")
     except Exception:  # noqa: BLE001 - an optimisation only
         pass
 
@@ -105,10 +119,7 @@ class MemberPool:
         its members and loads the compiled kernels while the caller goes on, so that the first
         plan does not wait for them."""
         if self._executor is None:
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload([__name__, "hop_sim.control.strategy"])
-            self._executor = ProcessPoolExecutor(self.workers, mp_context=context, initializer=watch_owner,
-                                                 initargs=(os.getpid(),))
+            self._executor = forked_pool(self.workers, [__name__, "hop_sim.control.strategy"])
             if uncertainty is not None:
                 for _ in range(self.workers):
                     self._executor.submit(_warm, self._config_json, uncertainty)

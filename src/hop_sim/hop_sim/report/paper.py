@@ -188,9 +188,9 @@ def _under_models(part, rows: list[dict], models: dict[int, list[dict]],
         return r["terrain"], r["terrain_seed"], round(r["x_m"], 9), round(r["y_m"], 9), r["config"]["contact.friction_mu"]
 
     configured = {place(r): r for r in rows}
-    judged = []
+    judged, by_model = [], {}
     for m, mine in sorted({0: rows, **models}.items()):
-        series = _series(mine, "contact.friction_mu")
+        series = by_model[m] = _series(mine, "contact.friction_mu")
         rocks = [s for s in series if s.size_cm is not None]
         mu_all = np.unique(np.concatenate([s.x for s in series])) if series else np.array([])
         # A model's factors, from any of its runs against the configured run of the same place and mu.
@@ -231,26 +231,29 @@ def _under_models(part, rows: list[dict], models: dict[int, list[dict]],
               f"- No monotonic relation between v_h and rock size: holds under "
               f"{sum(not j['monotonic_in_size_at_mu'] for j in judged)} of {len(judged)} models."]
     numbers = {"per_model": judged, "size_wins": wins, "judged": len(spreads)}
-    return numbers, lines, _models_figure(part, rows, models, folder)
+    return numbers, lines, _models_figure(part, rows, by_model, sum(map(len, models.values())), folder)
 
 
-def _models_figure(part, rows: list[dict], models: dict[int, list[dict]], folder: pathlib.Path) -> list[str]:
-    """v_h against mu on each terrain: the configured model's line and the range of the model draws."""
+def _models_figure(part, rows: list[dict], by_model: dict[int, list[Series]], drawn_runs: int,
+                   folder: pathlib.Path) -> list[str]:
+    """v_h against mu on each terrain: the configured model's line (``by_model[0]``, the series
+    of ``rows``) and the range of the model draws' (``drawn_runs`` runs)."""
     drawn: dict[tuple, list[float]] = {}
-    for s in _series([r for mine in models.values() for r in mine], "contact.friction_mu"):
-        for mu, v_h in zip(s.x, s.v_h):
-            drawn.setdefault((s.place, float(mu)), []).append(float(v_h))
+    for m, series in by_model.items():
+        for s in series if m else ():
+            for mu, v_h in zip(s.x, s.v_h):
+                drawn.setdefault((s.place, float(mu)), []).append(float(v_h))
     fig, ax = figure()
-    for s in _series(rows, "contact.friction_mu"):
+    for s in by_model[0]:
         spans = [drawn.get((s.place, float(mu)), []) for mu in s.x]
         line, = ax[0, 0].plot(s.x, s.v_h, "o-", ms=4, label=s.label)
         ax[0, 0].fill_between(s.x, [min(v, default=np.nan) for v in spans], [max(v, default=np.nan) for v in spans],
                               color=line.get_color(), alpha=0.2, lw=0)
     ax[0, 0].set(xlabel="friction coefficient mu", ylabel="take-off speed v_h (m/s)",
-                 title=f"Take-off speed against friction, with the range of {len(models)} model draws")
+                 title=f"Take-off speed against friction, with the range of {len(by_model) - 1} model draws")
     ax[0, 0].legend(fontsize=7, title="terrain", title_fontsize=7)
     caption(fig, part, rows, extra=(f"lines: the configured model; bands: min to max of "
-                                    f"{sum(map(len, models.values()))} more runs under the model draws",))
+                                    f"{drawn_runs} more runs under the model draws",))
     return save(fig, folder, f"{part.name}_vh_vs_mu_models")
 
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import multiprocessing
 import os
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -40,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from hop_sim import scenario
-from hop_sim.control.pool import watch_owner
+from hop_sim.control.pool import forked_pool
 from hop_sim.errors import ConfigError, HopError
 from hop_sim.sim.hop import HopSimulation, Takeoff
 from hop_sim.sim.uncertainty import (MODEL_DRAWS, POSE_DRAWS, TILT_X, TILT_Y, UNCERTAINTY, Uncertainty, draws,
@@ -185,10 +184,7 @@ class EnsembleError(HopError, RuntimeError):
 def _pool(workers: int) -> ProcessPoolExecutor:
     """``workers`` processes forked from a server that has imported this module (and so numpy,
     scipy and numba) once; each loads the compiled kernels from numba's disk cache."""
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload([__name__])
-    # A worker leaves Ctrl-C to this process, which stops the pool, and ends when this process has.
-    return ProcessPoolExecutor(workers, mp_context=context, initializer=watch_owner, initargs=(os.getpid(),))
+    return forked_pool(workers, [__name__])
 
 
 def _pooled(cfg: dict[str, Any], built: scenario.Scenario, members: list[dict[str, float]],
