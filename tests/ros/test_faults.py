@@ -89,7 +89,8 @@ def test_a_simulator_killed_mid_hop_gives_a_failed_answer_and_a_new_one_is_serve
     ctl = _started(processes, ros_env, [CONTROLLER, "--ros-args", "-p", "hop_timeout_s:=8.0"], "controller ready")
     client = _plan(processes, ros_env, "plan", "2", "execute")
     wait_for_line(ctl, "/plan_hop: 2.0 m by paper, executing")
-    time.sleep(1.0)
+    wait_for_line(sim, "hop 1: ")
+    time.sleep(0.3)                          # inside the trial hop, >= 1.35 s of wall time when paced
     sim.kill()
     sim.wait(timeout=10.0)
     started = time.monotonic()

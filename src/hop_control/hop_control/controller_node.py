@@ -85,6 +85,9 @@ from hop_sim.ros.node import reject_unknown_parameters, run_node
 #: The response's prediction band (request ``ensemble``): NaN unless asked and computed.
 BAND_FIELDS = ("predicted_distance", "predicted_distance_low", "predicted_distance_high", "predicted_v_h_low",
                "predicted_v_h_high", "predicted_theta_h_low", "predicted_theta_h_high")
+#: How long a plan waits for the simulator's GetEntityState, and how often it asks again meanwhile.
+ENTITY_TIMEOUT_S = 10.0
+ENTITY_RETRY_S = 1.0
 GRAVITY_KEYS = ("gravity.model", "gravity.body", "gravity.gm_m3_s2", "gravity.radius_m",
                 "gravity.spin_period_s", "gravity.latitude_deg")
 
@@ -153,12 +156,28 @@ class ControllerNode(Node):
         """The rover's EntityState, from the simulator's GetEntityState."""
         if not self.entity_client.wait_for_service(timeout_sec=10.0):
             raise PlanError(f"the simulator's {GET_ENTITY_STATE} service is not available")
+        # The request is asked again every ENTITY_RETRY_S, and the first answer to any of them is
+        # taken: a simulator started again under the same name can still be matched as the one
+        # that died (its discovery lease has not run out), and a request sent before the new
+        # one is matched is lost. Asking for the state is free of side effects.
         done = threading.Event()
-        future = self.entity_client.call_async(GetEntityState.Request(entity="rover"))
-        future.add_done_callback(lambda _f: done.set())
-        if not self._wait(done, 10.0):
-            raise PlanError(f"no answer from {GET_ENTITY_STATE} within 10 s")
-        reply = future.result()
+        futures = []
+        deadline = time.monotonic() + ENTITY_TIMEOUT_S
+        try:
+            while True:
+                futures.append(self.entity_client.call_async(GetEntityState.Request(entity="rover")))
+                futures[-1].add_done_callback(lambda _f: done.set())
+                left = deadline - time.monotonic()
+                if self._wait(done, min(ENTITY_RETRY_S, max(left, 0.0))):
+                    break
+                if left <= ENTITY_RETRY_S:
+                    raise PlanError(f"no answer from {GET_ENTITY_STATE} within {ENTITY_TIMEOUT_S:g} s")
+                self.get_logger().warning(f"no answer from {GET_ENTITY_STATE} yet; asking again")
+        finally:
+            for future in futures:
+                if not future.done():
+                    self.entity_client.remove_pending_request(future)
+        reply = next(future for future in futures if future.done()).result()
         if reply.result.result != Result.RESULT_OK:
             raise PlanError(f"{GET_ENTITY_STATE}: {reply.result.error_message}")
         return reply.state

@@ -504,6 +504,8 @@ class SimulatorNode(Node):
         self.motion = motion
         self._pace = None
         self._emit_motion(motion, self.t)
+        self.get_logger().info(f"hop {self.hop_id}: wheel pair {goal.command.wheel_pair} braked at "
+                               f"beta = {goal.command.beta:g} rad/s^2 from t = {self.t:.3f} s")
         return motion
 
     def _place(self, request: PlaceRover.Request, response: PlaceRover.Response) -> PlaceRover.Response:
