@@ -108,3 +108,18 @@ def test_a_band_in_a_point_mass_field_is_refused_before_any_hop():
     with pytest.raises(PlanError, match="must be uniform"):
         strategy.prediction_band(sim, np.zeros(13), "x", 1.0, Settings(), planner.calibrate(0.01, 20.0, 1.1, 0.0, 0.0),
                                  30.0, 4)
+
+
+def test_stopping_ends_the_band_before_the_next_members_hops(flat):
+    # Asked before the central prediction and before each member: true at the third ask, so
+    # the central one and the first member were computed and the band stops there.
+    sim, state, pair, sign, settings, cal, plan = flat
+    asked = []
+
+    def stopping() -> bool:
+        asked.append(True)
+        return len(asked) >= 3
+
+    with pytest.raises(strategy.Stopped):
+        strategy.prediction_band(sim, state, pair, sign, settings, cal, plan.beta_rad_s2, 8, stopping=stopping)
+    assert len(asked) == 3

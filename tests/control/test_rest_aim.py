@@ -85,14 +85,20 @@ def test_plan_rest_puts_the_median_on_the_target_for_a_known_rest_law():
     assert prediction.point == pytest.approx((prediction.median_m, 0.0, 0.1))
 
 
-def test_the_rest_ensemble_on_flat_ground_is_deterministic_and_settles():
+@pytest.fixture(scope="module")
+def flat_trial(flat):
+    """The flat-ground start, its hop direction along +x and the trial's calibration there."""
+    settings = Settings(follow="rest")
+    state = flat.start_state()
+    pair, sign, _ = strategy.direction(0.0, state)
+    calibration, _ = strategy.trial(flat.simulation, state, pair, sign, settings)
+    return flat, settings, state, pair, sign, calibration
+
+
+def test_the_rest_ensemble_on_flat_ground_is_deterministic_and_settles(flat_trial):
     # Four members from the flat-ground start, each corrected by its own trial: every one
     # takes off, touches down and comes to rest; the same call twice gives the same numbers.
-    sc = scenario.build(config.load())
-    settings = Settings(follow="rest")
-    state = sc.start_state()
-    pair, sign, _ = strategy.direction(0.0, state)
-    calibration, _ = strategy.trial(sc.simulation, state, pair, sign, settings)
+    sc, settings, state, pair, sign, calibration = flat_trial
     u = strategy.RestUncertainty(members=4)
     first = strategy.rest_predictor(sc.simulation, state, pair, sign, settings, calibration, u)(40.0)
     again = strategy.rest_predictor(sc.simulation, state, pair, sign, settings, calibration, u)(40.0)
@@ -102,3 +108,26 @@ def test_the_rest_ensemble_on_flat_ground_is_deterministic_and_settles():
     assert low <= first.median_m <= high
     # Corrected by the trial, the members' first touchdowns agree far better than their rests.
     assert np.ptp(first.touchdown_m) < 0.25 * np.ptp(first.rest_m)
+
+
+def test_stopping_ends_the_rest_ensemble_before_the_next_members_hop(flat_trial):
+    # Asked before each member's hop: true at the third ask, the first two members' trials ran
+    # and no other hop does; a predictor whose stopping turns true later stops at its next beta.
+    sc, settings, state, pair, sign, calibration = flat_trial
+    u = strategy.RestUncertainty(members=4)
+    asked = []
+
+    def stopping() -> bool:
+        asked.append(True)
+        return len(asked) >= 3
+
+    with pytest.raises(strategy.Stopped):
+        strategy.rest_predictor(sc.simulation, state, pair, sign, settings, calibration, u, stopping=stopping)
+    assert len(asked) == 3
+    stop = []
+    predict = strategy.rest_predictor(sc.simulation, state, pair, sign, settings, calibration, u,
+                                      stopping=lambda: bool(stop))
+    stop.append(True)
+    with pytest.raises(strategy.Stopped, match="stopped"):
+        predict(40.0)
+    assert issubclass(strategy.Stopped, PlanError)

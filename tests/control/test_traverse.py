@@ -138,3 +138,26 @@ def test_a_plan_refused_on_a_trials_calibration_ends_the_traverse():
     done = _traverse((3.0, 0.0), hop=weak)
     assert not done.success and done.reason.startswith("hop 2: ") and "beta" in done.reason
     assert [leg.trial for leg in done.legs] == [True]
+
+
+def test_stopping_in_the_rest_ensemble_ends_the_traverse_stopped_keeping_its_calibration():
+    # Asked at the top of each leg, before each hop and before each ensemble member's hop: the
+    # fourth ask is the first member's trial of the second leg's rest ensemble.
+    sc = scenario.build(config.load())
+    settings = Settings(follow="rest")
+    sim = sc.simulation
+    asked, hops = [], []
+
+    def hop(state, pair, sign, beta):
+        hops.append(beta)
+        return strategy.simulated_hop(sim, settings)(state, pair, sign, beta)
+
+    def stopping() -> bool:
+        asked.append(True)
+        return len(asked) >= 4
+
+    done = strategy.traverse(sim, sim.gravity, sc.start_state(), hop, (3.0, 0.0), 0.5, 10, "model", "rest", settings,
+                             uncertainty=strategy.RestUncertainty(members=2), stopping=stopping)
+    assert not done.success and done.reason == "stopped"
+    assert len(asked) == 4 and hops == [settings.beta_trial_rad_s2] and len(done.legs) == 1
+    assert done.calibration is not None and done.calibration.beta_trial_rad_s2 == settings.beta_trial_rad_s2

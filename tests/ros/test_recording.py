@@ -16,6 +16,7 @@ import subprocess
 import threading
 import time
 
+import numpy as np
 import pytest
 import yaml
 from conftest import INSTALL
@@ -37,7 +38,7 @@ TOUCHDOWN_DISTANCE = 1.875
 SIGKILL_LOSS_BOUND_S = 1.5
 # How far the recorder's log time (latest /clock processed) may run ahead of a state's stamp.
 LOG_TIME_LAG_BOUND_NS = 10 * PERIOD_NS
-# Replay timing: each message within this of its scheduled offset from the first one.
+# Replay timing: each message within this of its schedule (from the messages' median offset).
 REPLAY_TIMING_TOLERANCE_S = 0.030
 
 
@@ -279,9 +280,10 @@ def test_replay_republishes_contents_with_the_recorded_spacing_over_rate(
     assert [s for _, _, s in got["/rover/state"]] == [k * spacing_ns for k in range(1, count + 1)]
     assert got["/clock"] == [k * spacing_ns for k in range(1, count + 1)]
     assert got["/hop/takeoff"] == [[7, TAKEOFF_V_H, TAKEOFF_THETA_H, ""]]
-    first = got["/rover/state"][0][0]
-    lateness = [(arrived - first) - (k * spacing_ns / 1e9 / rate)
-                for k, (arrived, _, _) in enumerate(got["/rover/state"])]
+    # Each arrival against its schedule, from a common offset: the median one, not the first
+    # message's, whose own delivery delay (the first after matching) would shift all the rest.
+    offsets = [arrived - k * spacing_ns / 1e9 / rate for k, (arrived, _, _) in enumerate(got["/rover/state"])]
+    lateness = [x - float(np.median(offsets)) for x in offsets]
     assert max(abs(x) for x in lateness) <= REPLAY_TIMING_TOLERANCE_S, lateness
 
 

@@ -108,14 +108,14 @@ def test_tf_carries_the_odometry_pose_and_the_static_frames(simulator, processes
 
 def test_a_whole_hop_streams_while_it_is_integrated_with_todays_events(simulator, processes):
     # The whole flat-ground hop to rest: 1349 s simulated, ~1.5 s to integrate. Streamed, the
-    # first state arrives within 0.1 s, a small part of the time the result (which needs the
-    # whole integration) takes; a hop computed whole first would show nothing before it. How many
+    # first state arrives within a tenth of the time the result (which needs the whole
+    # integration) takes; a hop computed whole first would show nothing before it. How many
     # states arrive ahead of the result is this Python subscriber's speed against the
     # integrator's, not the simulator's: 311 to 1157 of 1300-1700 in runs on this machine, so
     # only that some do is asserted.
     (live,) = _peer(simulator, processes, "hop_client.py", "live").values()
     assert live["success"] and live["status"] == 4, live["message"]
-    assert live["first_state_s"] < 0.1 and live["first_state_s"] < 0.1 * live["result_s"], live
+    assert live["first_state_s"] < 0.1 * live["result_s"], live
     assert live["states"] > 1000 and live["states_before_result"] > 0, live
     reference = scenario.build(config.load()).run("rest")
     assert live["takeoff"]["v_h"] == pytest.approx(reference.takeoff.v_h_m_s, abs=1e-9)

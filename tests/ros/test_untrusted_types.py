@@ -118,11 +118,12 @@ def test_the_recorder_skips_a_topic_whose_package_is_importable_but_not_in_the_i
     assert len(prefixes) == len(every_prefix) - 1
     recorder = processes.start([str(RECORDER), "--out", str(out), "--topics", "/clock", "/hop/takeoff"],
                                dict(ros_env, AMENT_PREFIX_PATH=os.pathsep.join(prefixes)))
-    processes.start([python, str(PEER), "publish"], ros_env)
+    publisher = processes.start([python, str(PEER), "publish"], ros_env)
     processes.start([python, str(PEER), "listen", "--timeout", "60"], ros_env)   # the peer streams once heard
     logged = [wait_for_line(recorder, "recording /") for _ in range(2)]   # in the order discovered
     skipped, = [line for line in logged if "not recording /hop/takeoff" in line]
-    time.sleep(1.0)
+    assert [publisher.stdout.readline().strip() for _ in range(2)] == ["ready", "streaming"]
+    time.sleep(1.0)                                 # 50 /clock messages a second
     recorder.send_signal(signal.SIGINT)
     stdout, stderr = recorder.communicate(timeout=30)
 

@@ -261,8 +261,11 @@ class ControllerNode(Node):
                 predict = strategy.model_predictor(self.model.simulation, state, pair, sign, self.settings,
                                                    self.calibration, trial=self._trial)
                 if aim == "rest":
+                    uncertainty = strategy.RestUncertainty()
+                    self.get_logger().info(f"{PLAN_HOP}: predicting the rest by {uncertainty.members} perturbed models")
                     rest_of = strategy.rest_predictor(self.model.simulation, state, pair, sign, self.settings,
-                                                      self.calibration, trial=self._trial, pool=self._rest_pool)
+                                                      self.calibration, uncertainty, trial=self._trial,
+                                                      pool=self._rest_pool, stopping=self.stopping.is_set)
                     plan, rest = strategy.plan_rest(request.target_distance, self.calibration, predict, rest_of,
                                                     self.settings)
                     response.predicted_rest_distance = rest.median_m
@@ -279,13 +282,15 @@ class ControllerNode(Node):
             if members:
                 self._band(response, strategy.prediction_band(
                     self.model.simulation, state, pair, sign, self.settings, self.calibration, plan.beta_rad_s2,
-                    members, trial=self._trial, predict=predict))
+                    members, trial=self._trial, predict=predict, stopping=self.stopping.is_set))
             if request.execute:
                 real = self._hop(pair, sign, plan.beta_rad_s2)
                 response.achieved_distance = real.touchdown.distance
                 if real.success:
                     response.achieved_rest_distance = real.settled.distance
             response.success = True
+        except strategy.Stopped:
+            response.success, response.reason = False, "the controller is shutting down"
         except PlanError as exc:
             response.success, response.reason = False, str(exc)
         finally:

@@ -5,9 +5,9 @@
 `plan D [execute] [using NAME] [aim AIM] [ensemble N]`: call /plan_hop with target D (m), with
 planner NAME, aim AIM and a band of N members if given;
 `method NAME`: call with target 1 m and that method; `takeoffs`: subscribe to /hop/takeoff
-(transient_local) and report what arrives within 5 s; `graph`: wait until each simulator
-topic has a publisher, then report the publishers' reliability and durability per topic and
-the service names in the graph.
+(transient_local) and report what arrives (up to 20 s, 1 s past the second); `graph`: wait
+until each simulator topic has a publisher, then report the publishers' reliability and
+durability per topic and the service names in the graph.
 """
 
 import json
@@ -75,9 +75,13 @@ def main(argv: list[str]) -> None:
             if word == "takeoffs":
                 got: list[TakeoffEvent] = []
                 node.create_subscription(TakeoffEvent, "/hop/takeoff", got.append, EVENT_QOS)
-                end = time.monotonic() + 5.0
+                # Up to 20 s for discovery and the latched events; once two have come, 1 s more
+                # for any others.
+                end = time.monotonic() + 20.0
                 while time.monotonic() < end:
                     rclpy.spin_once(node, timeout_sec=0.1)
+                    if len(got) >= 2:
+                        end = min(end, time.monotonic() + 1.0)
                 print(json.dumps({"count": len(got), "v_h": [m.v_h for m in got],
                                   "hop_ids": [m.hop_id for m in got]}), flush=True)
                 i += 1

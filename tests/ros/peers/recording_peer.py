@@ -27,6 +27,9 @@ from rosgraph_msgs.msg import Clock
 EVENT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+# The listener keeps every message of a replay until its callbacks take them: with a queue of
+# 10 a pause of this Python process of a few tens of ms would drop states the test counts.
+LISTEN_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 PERIOD_S = 0.02
 TAKEOFF_V_H = 0.0140625
 TAKEOFF_THETA_H = math.atan2(1.0, 0.75)
@@ -103,9 +106,9 @@ def listen(node: Node, count: int, timeout_s: float) -> None:
         got["/rover/state"].append([time.monotonic(), msg.pose.position.x,
                                     msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec])
 
-    node.create_subscription(RoverState, "/rover/state", on_state, STREAM_QOS)
+    node.create_subscription(RoverState, "/rover/state", on_state, LISTEN_QOS)
     node.create_subscription(Clock, "/clock", lambda m: got["/clock"].append(
-        m.clock.sec * 10**9 + m.clock.nanosec), STREAM_QOS)
+        m.clock.sec * 10**9 + m.clock.nanosec), LISTEN_QOS)
     node.create_subscription(TakeoffEvent, "/hop/takeoff", lambda m: got["/hop/takeoff"].append(
         [m.hop_id, m.v_h, m.theta_h, m.command.wheel_pair]), EVENT_QOS)
     node.create_subscription(TouchdownEvent, "/hop/touchdown", lambda m: got[

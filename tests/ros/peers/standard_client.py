@@ -180,6 +180,9 @@ def steps(node: Client, n: int) -> None:
     if not client.wait_for_server(timeout_sec=30.0):
         raise SystemExit("simulate_steps not available")
     node.settle_topics()
+    end = time.monotonic() + 10.0                # a paused simulator repeats its /clock every 0.5 s
+    while not node.clock and time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
     clock0 = node.clock[-1] if node.clock else None
     feedback: list[int] = []
     goal = client.send_goal_async(SimulateSteps.Goal(steps=n),

@@ -48,6 +48,17 @@ class PlanError(HopError, ValueError):
     """A request the planner cannot meet; the message is the reason."""
 
 
+class Stopped(PlanError):
+    """A plan given up part way because its ``stopping()`` became true (a node shutting down,
+    a goal cancelled)."""
+
+    @classmethod
+    def check(cls, stopping) -> None:
+        """Raise ``Stopped`` when ``stopping`` (a callable, or None) says so."""
+        if stopping is not None and stopping():
+            raise cls("stopped")
+
+
 @dataclass(frozen=True)
 class Calibration:
     """What a trial hop taught: k and theta_h at a place."""

@@ -27,21 +27,18 @@ action; ``play`` runs them on a ``hop_sim.sim.hop.HopSimulation`` directly, for 
 - ``model_rest``: the model planner aimed at the rest point (below), the ``/plan_hop``
   request with ``method: model`` and ``aim: rest``.
 
-Every hop starts from the same state (the rover at rest at its start): the trial hop's rover is
-put back. The paper's strategy assumes that the trial's take-off is representative of the spot
-the real hop leaves from; starting both from one state measures exactly that assumption (and
-the planner), and makes the methods' hops paired: same spot, same heading. The node instead
-hops again from where the trial came to rest, a different spot whenever the trial moved the
-rover; that adds the spot-to-spot scatter of the take-off, which the positions of a study
-already sample.
+Every hop starts from the same state (the rover at rest at its start; the trial's rover is put
+back). The paper's strategy assumes the trial's take-off represents the spot the real hop
+leaves from; one start measures exactly that (and the planner) and pairs the methods' hops:
+same spot, same heading. The node hops again from where the trial came to rest, which adds the
+spot-to-spot scatter of the take-off that a study's positions already sample.
 
 Aiming at the rest point (``aim: rest``, ``plan_rest``; the study's method ``model_rest``).
-
 Where the rover comes to rest is not a function a planner can invert: after its first touchdown
 it bounces 60-130 times on the elastic layer, and the rest point jumps by metres for changes of
 beta below 1 % (docs/control.md). It is a distribution, over beta and over what the model does
-not know. So the rest is predicted by an ensemble (``RestUncertainty``), and the plan puts the
-ensemble's median rest distance on the target.
+not know: an ensemble (``RestUncertainty``) predicts it, and the plan puts the ensemble's median
+rest distance on the target.
 
 The uncertainty model: each member is the planner's model with three contact parameters the
 rover cannot measure on board multiplied by factors drawn log-uniformly and independently:
@@ -54,18 +51,16 @@ hop as the model planner corrects its single model (``strategy.model_predictor``
 own trial at ``beta_trial`` from where the real trial started gives its k, and the member brakes
 at beta times the measured k over that one. What the trial tells about the contact (a friction
 that changes k) therefore leaves the take-off; what stays uncertain is the bounce and roll.
-Not in the ensemble: the terrain beyond the spot. The model's terrain is the one it has, and on
-a rock preset (2 m square) hops longer than about a metre come to rest on the flat plane around
-it, which the model knows.
+Not in the ensemble: the terrain beyond the spot (on a 2 m rock preset, hops longer than about
+a metre come to rest on the flat plane around it, which the model knows). Member i draws from
+``numpy.random.default_rng([seed, i])``: reproducible for a seed, and the first members of a
+larger ensemble are those of a smaller one.
 
-Member i draws from ``numpy.random.default_rng([seed, i])``: reproducible for a seed, and the
-first members of a larger ensemble are those of a smaller one.
-
-How the median is put on the target (``plan_rest``): the median rest distance grows with the
-first touchdown's distance, smoothly, while each member's rest does not. The model planner aims
-the first touchdown at the target, the ensemble at that beta gives a median rest, and the aim is
-scaled by target / median; a few rounds of that, and the plan whose median came nearest is the
-one reported. Distances are horizontal, from the take-off point, as the first touchdown's.
+How the median is put on the target (``plan_rest``): the median rest distance grows smoothly
+with the first touchdown's distance, while each member's rest does not. The model planner aims
+the first touchdown at the target, the ensemble at that beta gives a median rest, the aim is
+scaled by target / median; after a few rounds the plan whose median came nearest is reported.
+Distances are horizontal, from the take-off point, as the first touchdown's.
 
 The band of a prediction (``prediction_band``; ``/plan_hop``'s ``ensemble``, any method and
 aim): the hop at the planned beta, to its first touchdown, by the model corrected by the trial
@@ -76,9 +71,8 @@ member i drawn as member i of ``hop takeoff --ensemble`` with the same seed): Yo
 damping, v_eps, rtol and the ground's tilt, not the start moves (the rover's state is measured;
 a member's other Young's modulus sinks the resting rover by a fraction of its nanometre-deep
 rest). The band is the 5 % and 95 % quantiles over the members that touched down. On flat
-ground the trial's correction leaves v_h within about 0.5 % (what differs is how far v_h is
-from proportional to beta), theta_h within 0.05 deg (the tilt) and the distance within 1.5 %
-(64 members; tests/control/test_prediction_band.py).
+ground the trial's correction leaves v_h within about 0.5 % (how far v_h is from proportional
+to beta), theta_h within 0.05 deg (the tilt) and the distance within 1.5 % (64 members).
 """
 
 from __future__ import annotations
@@ -91,13 +85,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from hop_sim.control import planner
-from hop_sim.control.planner import Calibration, Plan, PlanError, calibrate, choose_direction_for
+from hop_sim.control.planner import Calibration, Plan, PlanError, Stopped, calibrate, choose_direction_for
 from hop_sim.control.settings import Settings
 from hop_sim.errors import ConfigError
 from hop_sim.model.flywheel import BrakeCommand
 from hop_sim.model.gravity import GravityModel, UniformGravity
 from hop_sim.sim.hop import HopResult, HopSimulation
-from hop_sim.sim.uncertainty import UNCERTAINTY, Uncertainty, draws, perturbed
+from hop_sim.sim.uncertainty import UNCERTAINTY, Band, Uncertainty, draws, perturbed
 
 METHODS = ("flat", "paper", "repeated", "shooting", "model", "model_rest")
 
@@ -293,9 +287,9 @@ class RestPrediction:
 
     @property
     def band_m(self) -> tuple[float, float]:
-        """The 5 % and 95 % quantiles of the rest distance (numpy's linear interpolation)."""
-        low, high = np.quantile(self.rest_m, [0.05, 0.95])
-        return float(low), float(high)
+        """The rest distance's band (``uncertainty.Band``: its 5 % and 95 % quantiles)."""
+        band = Band.of(self.rest_m)
+        return band.low, band.high
 
     @property
     def point(self) -> tuple[float, float, float]:
@@ -326,12 +320,13 @@ def member_rest(member: HopSimulation, state: np.ndarray, pair: str, sign: float
 
 def rest_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
                    calibration: Calibration, uncertainty: RestUncertainty = RestUncertainty(),
-                   trial: TrialStart | None = None, pool=None):
+                   trial: TrialStart | None = None, pool=None, stopping=None):
     """``predict(beta) -> RestPrediction``: the ensemble of ``uncertainty`` around ``sim``, each
     member corrected by the trial (``calibration``, measured; each member makes ``trial`` again,
     by default from ``state`` with ``pair`` and ``sign``) and followed from ``state`` to rest.
     ``pool``: a ``control.pool.MemberPool`` of ``sim``'s configuration to run the members' hops
-    on (the same results); None: one after the other, here."""
+    on (the same results); None: one after the other, here. ``stopping()``: true raises
+    ``Stopped`` before the next member's hop (on a pool: before the next round of them)."""
     beta_trial = calibration.beta_trial_rad_s2
     again = trial or TrialStart(state, pair, sign)
     if pool is None:
@@ -339,9 +334,14 @@ def rest_predictor(sim: HopSimulation, state: np.ndarray, pair: str, sign: float
 
         def each(job, jobs: list[tuple | None]) -> list:
             """``job(member i, *jobs[i])`` for every member (None where ``jobs[i]`` is None)."""
-            return [None if args is None else job(member, *args) for member, args in zip(members, jobs)]
+            out = []
+            for member, args in zip(members, jobs):
+                Stopped.check(stopping)
+                out.append(None if args is None else job(member, *args))
+            return out
     else:
         def each(job, jobs: list[tuple | None]) -> list:
+            Stopped.check(stopping)
             return pool.map(uncertainty, job, jobs)
     ratios = [calibration.k_m_s / own for own in each(member_k, [(again, beta_trial, settings)] * uncertainty.members)]
 
@@ -427,26 +427,27 @@ class PredictionBand:
         return [m for m in self.members if m is not None]
 
     def band(self, name: str) -> tuple[float, float]:
-        """The 5 % and 95 % quantiles of ``name`` (a ``planner.Prediction`` field) over the
-        members that touched down (numpy's linear interpolation); NaN for fewer than two."""
+        """The band (``uncertainty.Band``: 5 % and 95 % quantiles) of ``name`` (a
+        ``planner.Prediction`` field) over the members that touched down; NaN for fewer than two."""
         values = [getattr(m, name) for m in self.touched_down]
         if len(values) < 2:
             return math.nan, math.nan
-        low, high = np.quantile(values, [0.05, 0.95])
-        return float(low), float(high)
+        band = Band.of(values)
+        return band.low, band.high
 
 
 def prediction_band(sim: HopSimulation, state: np.ndarray, pair: str, sign: float, settings: Settings,
                     calibration: Calibration, beta: float, members: int, seed: int = BAND_SEED,
                     trial: TrialStart | None = None, predict=None,
-                    uncertainty: Uncertainty = UNCERTAINTY) -> PredictionBand:
+                    uncertainty: Uncertainty = UNCERTAINTY, stopping=None) -> PredictionBand:
     """The hop at ``beta`` from ``state`` by ``sim`` and by ``members`` perturbed models of it,
     each corrected by the trial as ``model_predictor`` corrects ``sim`` (each makes ``trial``
     again, by default from ``state``, and brakes at beta times the measured k over its own).
     Member i is ``sim`` perturbed by draw i of ``seed`` (``hop_sim.sim.uncertainty``: Young's
     modulus, damping, v_eps, rtol and the ground's tilt; no start moves, ``state`` is measured).
     ``predict``: ``sim``'s ``model_predictor`` when there is one already (it is the central
-    prediction). PlanError for fewer than two members or a gravity field that is not uniform."""
+    prediction). PlanError for fewer than two members or a gravity field that is not uniform;
+    ``Stopped`` when ``stopping()`` turns true before a member's hops."""
     if not (isinstance(members, int) and members >= 2):
         raise PlanError(f"ensemble = {members!r}: a band needs at least 2 members")
     try:
@@ -455,6 +456,7 @@ def prediction_band(sim: HopSimulation, state: np.ndarray, pair: str, sign: floa
         raise PlanError(f"ensemble: the band tilts the model's gravity, which must be uniform ({exc})") from None
 
     def corrected(model: HopSimulation, known=None) -> planner.Prediction | None:
+        Stopped.check(stopping)
         try:
             return (known or model_predictor(model, state, pair, sign, settings, calibration, trial=trial))(beta)
         except PlanError:     # its trial did not take off: no model of this rover
@@ -605,11 +607,11 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
     it took off, and the model planners correct their model by that hop, made from where it
     started. ``hop(state, pair, sign, beta) -> Landed`` commands a hop from the rover's
     ``state`` (``simulated_hop`` in a study; the simulator's action in the node, where the
-    simulator holds the state); ``model`` and ``gravity`` are the planners'.
-    ``on_leg(leg)``: called after each hop; ``stopping()``: true ends the traverse unfinished;
-    ``pool``: where the rest ensemble runs (``rest_predictor``). A plan refused on a real hop's calibration makes the next leg a trial hop; refused on a
-    trial's, it ends the traverse with that reason. ``calibration`` (made by a hop from
-    ``calibrated_from``): one to start with, used where it is valid."""
+    simulator holds the state); ``model`` and ``gravity`` are the planners'. ``on_leg(leg)``:
+    called after each hop; ``stopping()``: true ends the traverse unfinished, between hops and
+    the rest ensemble's hops; ``pool``: where that ensemble runs. A plan refused on a real hop's
+    calibration makes the next leg a trial hop; on a trial's, it ends the traverse.
+    ``calibration`` (made by a hop from ``calibrated_from``): one to start with, where valid."""
     check_method(method)
     aim = check_aim(aim, method)
     goal = (float(goal_xy[0]), float(goal_xy[1]))
@@ -632,20 +634,13 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
             return ended(False, "stopped")
         pair, sign, heading = direction(math.atan2(goal[1] - y, goal[0] - x), state)
         trial = needs_trial(calibration, x, y, settings)
+        aimed = math.nan if trial else distance
         try:
-            if trial:
-                beta, aimed = settings.beta_trial_rad_s2, math.nan
-            elif method == "model":
-                touchdown = model_predictor(model, state, pair, sign, settings, calibration, trial=calibrated_from)
-                if aim == "rest":
-                    rest_of = rest_predictor(model, state, pair, sign, settings, calibration, uncertainty,
-                                             trial=calibrated_from, pool=pool)
-                    beta, aimed = plan_rest(distance, calibration, touchdown, rest_of, settings)[0].beta_rad_s2, distance
-                else:
-                    beta, aimed = plan_model(distance, calibration, touchdown, settings).beta_rad_s2, distance
-            else:
-                beta = plan(method, distance, calibration, gravity, settings, heading, (x, y)).beta_rad_s2
-                aimed = distance
+            beta = settings.beta_trial_rad_s2 if trial else _leg_beta(
+                model, gravity, state, pair, sign, heading, distance, method, aim, settings, calibration,
+                calibrated_from, uncertainty, pool, stopping)
+        except Stopped:
+            return ended(False, "stopped")
         except PlanError as exc:
             if calibration.beta_trial_rad_s2 != settings.beta_trial_rad_s2:
                 # The calibration is a real hop's, which can be far from eq. 30's line (a hop
@@ -670,6 +665,21 @@ def traverse(model: HopSimulation, gravity: GravityModel, state: np.ndarray, hop
         legs.append(Leg(trial, beta, aimed, rest_xy, math.hypot(goal[0] - rest_xy[0], goal[1] - rest_xy[1])))
         if on_leg is not None:
             on_leg(legs[-1])
+
+
+def _leg_beta(model: HopSimulation, gravity: GravityModel, state: np.ndarray, pair: str, sign: float,
+              heading: float, distance: float, method: str, aim: str, settings: Settings, calibration: Calibration,
+              calibrated_from: TrialStart | None, uncertainty: RestUncertainty, pool, stopping) -> float:
+    """A traverse leg's beta for ``distance`` along ``heading`` by ``method`` and ``aim``."""
+    if method != "model":
+        return plan(method, distance, calibration, gravity, settings, heading,
+                    (float(state[0]), float(state[1]))).beta_rad_s2
+    touchdown = model_predictor(model, state, pair, sign, settings, calibration, trial=calibrated_from)
+    if aim != "rest":
+        return plan_model(distance, calibration, touchdown, settings).beta_rad_s2
+    rest_of = rest_predictor(model, state, pair, sign, settings, calibration, uncertainty, trial=calibrated_from,
+                             pool=pool, stopping=stopping)
+    return plan_rest(distance, calibration, touchdown, rest_of, settings)[0].beta_rad_s2
 
 
 def simulated_hop(sim: HopSimulation, settings: Settings):

@@ -33,10 +33,10 @@ import numpy as np
 from hop_sim.report.figures import caption, figure, save, rel, terrain_axis
 from hop_sim.report.part import PartReport, rock_size_cm, terrain_label
 from hop_sim.report.variance import Decomposition, decompose
+from hop_sim.sim.uncertainty import Band
 
 #: A spot is fragile when its v_h band (5-95 %) is wider than this fraction of its configured v_h.
 FRAGILE_WIDTH = 0.10
-_QUANTILES = (0.05, 0.95)
 QUANTITIES = {"v_h": ("v_h_m_s", "v_h (m/s)", 1.0), "theta_h": ("theta_h_rad", "theta_h (deg)", 180.0 / math.pi)}
 #: The parts as the report groups them (``report.variance.PARTS``).
 GROUPS = {"terrain": ("terrain",), "spot": ("spot",), "pose": ("pose",),
@@ -73,12 +73,11 @@ def _grouped(d: Decomposition) -> dict[str, float]:
 
 
 def _band(spot: dict, key: str, scale: float) -> dict[str, float]:
-    values = scale * np.array([c[key] for row in spot["grid"] for c in row if c is not None])
-    low, high = np.quantile(values, _QUANTILES)
+    band = Band.of(scale * np.array([c[key] for row in spot["grid"] for c in row if c is not None]))
     nominal = scale * spot["nominal"][key]
-    return {"nominal": nominal, "low": float(low), "high": float(high), "min": float(values.min()),
-            "max": float(values.max()), "rel_width": float((high - low) / abs(nominal)) if nominal else math.inf,
-            "contains_nominal": bool(low <= nominal <= high)}
+    return {"nominal": nominal, "low": band.low, "high": band.high, "min": band.min, "max": band.max,
+            "rel_width": float((band.high - band.low) / abs(nominal)) if nominal else math.inf,
+            "contains_nominal": band.contains(nominal)}
 
 
 def sensitivity(part, rows: list[dict], folder: pathlib.Path) -> PartReport:

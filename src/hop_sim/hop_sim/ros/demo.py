@@ -26,6 +26,8 @@ from hop_sim.ros.env import default_to_localhost
 from hop_sim.ros.replayer import replay
 
 READY = {"simulator": "simulator ready", "controller": "controller ready"}
+#: The speed factor the demo replays its recording at.
+REPLAY_RATE = 1000.0
 
 
 class DemoError(HopError):
@@ -181,15 +183,17 @@ def run(out_dir: pathlib.Path, target_m: float, heading_rad: float, as_json: boo
     summary["recorded_takeoffs"] = len(rec.takeoffs)
     if not as_json:
         print(format_summary(rec), flush=True)
+    # The replay is paced at 1000x: it is given its paced span and replay_s more for publishing.
+    limit_s = replay_s + rec.duration_s / REPLAY_RATE
     stop = threading.Event()
-    timer = threading.Timer(replay_s, stop.set)
+    timer = threading.Timer(limit_s, stop.set)
     timer.start()
     try:
-        result = replay(recording, rate=1000.0, wait_s=0.0, stop=stop, summary=rec)
+        result = replay(recording, rate=REPLAY_RATE, wait_s=0.0, stop=stop, summary=rec)
         summary["replayed_messages"] = sum(result.published.values())
     finally:
         timer.cancel()
-    say(f"replayed {summary['replayed_messages']} messages at 1000x for up to {replay_s:g} s "
+    say(f"replayed {summary['replayed_messages']} messages at {REPLAY_RATE:g}x for up to {limit_s:.1f} s "
         f"(hop replay {recording} replays it at recorded speed)")
     summary["wall_s"] = time.monotonic() - started
     if as_json:

@@ -26,6 +26,8 @@ Frames: ``terrain`` (z up) and the rover's frames of ``convert``; quaternions (x
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from geometry_msgs.msg import Point, Vector3
 from numpy.typing import NDArray
@@ -252,18 +254,26 @@ class Scene:
 
 class ParameterQuery:
     """Asks the simulator for ``SIMULATOR_PARAMETERS`` once it answers (``poll`` from a timer)
-    and hands the values to ``on_answer(diameter_m, pair)``."""
+    and hands the values to ``on_answer(diameter_m, pair)``. A request unanswered after
+    ``retry_s`` is dropped and asked again: one sent while discovery has matched only half of
+    the service's endpoints is lost, and the question has no side effects."""
 
-    def __init__(self, node, on_answer) -> None:
+    def __init__(self, node, on_answer, retry_s: float = 1.0) -> None:
         from rcl_interfaces.srv import GetParameters
 
         self._request = GetParameters.Request(names=list(SIMULATOR_PARAMETERS))
         self._client = node.create_client(GetParameters, f"{names.SIMULATOR}/get_parameters")
         self._on_answer = on_answer
+        self._retry_s = retry_s
         self._asked = None
+        self._asked_at = 0.0
 
     def poll(self) -> None:
+        if self._asked is not None and not self._asked.done() and time.monotonic() - self._asked_at > self._retry_s:
+            self._client.remove_pending_request(self._asked)
+            self._asked = None
         if self._asked is None and self._client.service_is_ready():
+            self._asked_at = time.monotonic()
             self._asked = self._client.call_async(self._request)
             self._asked.add_done_callback(self._answered)
 

@@ -35,6 +35,9 @@ are those of a smaller one, and member i of any ensemble of a seed has the same 
 A member is a set of configuration overrides (``pose_overrides``, ``model_overrides``) or, from
 a simulation already built, that simulation perturbed (``perturbed``: the model and the tilt,
 no start moves).
+
+A band over members (``Band``) is their 5 % and 95 % quantiles (numpy's linear interpolation)
+with the extremes: the one statistic every ensemble of the project reports.
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ from hop_sim.model.attitude import quat_from_rotvec, rotation_matrix
 from hop_sim.model.gravity import UniformGravity
 from hop_sim.sim.hop import HopSimulation
 
-__all__ = ["MODEL_DRAWS", "POSE_DRAWS", "TILT_X", "TILT_Y", "UNCERTAINTY", "Uncertainty", "draws",
+__all__ = ["MODEL_DRAWS", "POSE_DRAWS", "QUANTILES", "TILT_X", "TILT_Y", "UNCERTAINTY", "Band", "Uncertainty", "draws",
            "model_overrides", "perturbed", "pose_overrides", "split_tilt", "tilt_of", "tilted"]
 
 #: A member's tilt about the terrain's x and y axes (rad): overrides of this module, not
@@ -61,6 +64,8 @@ TILT_Y = "ensemble.tilt_y_rad"
 #: How many uniform numbers in -1 .. 1 a pose and a model draw take.
 POSE_DRAWS = 5
 MODEL_DRAWS = 4
+#: The quantiles a band spans.
+QUANTILES = (0.05, 0.95)
 
 
 @dataclass(frozen=True)
@@ -154,3 +159,23 @@ def perturbed(sim: HopSimulation, s, uncertainty: Uncertainty = UNCERTAINTY) -> 
     member = HopSimulation(sim.model, contact, sim.terrain, sim.gravity,
                            dataclasses.replace(integrator, rtol=drawn["integrator.rtol"]), sim.hop)
     return tilted(member, tilt_of(s[:POSE_DRAWS], uncertainty))
+
+
+@dataclass(frozen=True)
+class Band:
+    """A quantity over an ensemble's members: its ``QUANTILES`` (``low``, ``high``), min and max."""
+
+    low: float
+    high: float
+    min: float
+    max: float
+
+    @classmethod
+    def of(cls, values) -> Band:
+        values = np.asarray(values, dtype=float)
+        low, high = np.quantile(values, QUANTILES)
+        return cls(float(low), float(high), float(values.min()), float(values.max()))
+
+    def contains(self, value: float) -> bool:
+        """``value`` within the band (``low`` .. ``high``)."""
+        return self.low <= value <= self.high

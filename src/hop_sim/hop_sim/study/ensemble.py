@@ -36,14 +36,12 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from hop_sim import scenario
 from hop_sim.control.pool import forked_pool
 from hop_sim.errors import ConfigError, HopError
 from hop_sim.sim.hop import HopSimulation, Takeoff
-from hop_sim.sim.uncertainty import (MODEL_DRAWS, POSE_DRAWS, TILT_X, TILT_Y, UNCERTAINTY, Uncertainty, draws,
-                                     model_overrides, pose_overrides, split_tilt, tilted)
+from hop_sim.sim.uncertainty import (MODEL_DRAWS, POSE_DRAWS, QUANTILES, TILT_X, TILT_Y, UNCERTAINTY, Band,
+                                     Uncertainty, draws, model_overrides, pose_overrides, split_tilt, tilted)
 
 __all__ = ["MODEL_DRAWS", "POSE_DRAWS", "QUANTITIES", "TILT_X", "TILT_Y", "UNCERTAINTY", "Band", "Ensemble",
            "Member", "Uncertainty", "draw_members", "member_scenario", "model_overrides", "pose_overrides",
@@ -51,7 +49,6 @@ __all__ = ["MODEL_DRAWS", "POSE_DRAWS", "QUANTITIES", "TILT_X", "TILT_Y", "UNCER
 
 #: The take-off quantities a band is given for (attributes of ``hop.Takeoff``).
 QUANTITIES = ("v_h_m_s", "theta_h_rad", "time_s")
-_QUANTILES = (0.05, 0.95)
 
 
 def draw_members(cfg: dict[str, Any], n: int, seed: int = 0,
@@ -120,25 +117,6 @@ def _member_takeoff(cfg: dict[str, Any], overrides: dict[str, float]) -> Member:
 
 
 @dataclass(frozen=True)
-class Band:
-    """A quantity over the members that took off: the 5 % and 95 % quantiles, min and max."""
-
-    low: float
-    high: float
-    min: float
-    max: float
-
-    @classmethod
-    def of(cls, values: list[float]) -> Band:
-        low, high = np.quantile(values, _QUANTILES)
-        return cls(float(low), float(high), float(min(values)), float(max(values)))
-
-    def contains(self, value: float) -> bool:
-        """``value`` within the 5-95 % band."""
-        return self.low <= value <= self.high
-
-
-@dataclass(frozen=True)
 class Ensemble:
     """An ensemble take-off: the ``central`` one (the configuration as given), the
     ``members``' (in the order drawn), and ``bands`` (quantity of ``QUANTITIES`` -> ``Band``)
@@ -174,7 +152,7 @@ class Ensemble:
             members.append(row)
         return {"size": len(self.members), "seed": self.seed, "workers": self.workers,
                 "took_off": len(self.took_off), "uncertainty": self.uncertainty.as_json(),
-                "quantiles": list(_QUANTILES), "band": bands, "members": members}
+                "quantiles": list(QUANTILES), "band": bands, "members": members}
 
 
 class EnsembleError(HopError, RuntimeError):
