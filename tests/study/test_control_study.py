@@ -70,6 +70,29 @@ def test_a_rock_start_hops_to_first_touchdown_through_the_study_worker(tmp_path)
     assert row["trial_k_m_s"] == pytest.approx(row["k_m_s"]) and row["bounces"] == 1
 
 
+def test_the_flat_baseline_calibrates_on_flat_ground_by_the_pair_that_hops_there(tmp_path):
+    # At this 11-12 cm start the rover rests on a face whose pair for the heading is z: on flat
+    # ground, upright, the z axis is vertical and braking it only turns the rover (the trial
+    # stalled at t = 198 s and took every method's runs with it). The flat-ground trial brakes
+    # the pair that hops along the heading there; by the cube's symmetry each gives the k of
+    # the +x hop (3.243e-4 m s, the test above).
+    text = (f"name: rock\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: r\n    analysis: control\n"
+            "    terrains: [rocks_11_12cm]\n    seeds: [1]\n    positions: [[0.04369648111293312, -0.5058649636379237]]\n"
+            "    control: {targets_m: [1.0], methods: [flat, paper], headings_rad: [1.6604033926692399]}\n")
+    path = tmp_path / "rock.yaml"
+    path.write_text(text)
+    runs = list(load_study(path).runs)
+    rows = tasks.execute_task(runs)
+    assert [row["ok"] for row in rows] == [True, True], [row["error"] for row in rows]
+    flat_row = next(row for run, row in zip(runs, rows) if run.control["method"] == "flat")
+    assert flat_row["wheel_pair"] == "z"
+    assert flat_row["k_m_s"] == pytest.approx(3.243e-4, rel=1e-3)
+    settings = strategy.Settings(g_m_s2=1.0e-4)
+    cfg = config.load(TAKEOFF_YAML, [])
+    ks = [tasks._flat_calibration(cfg, heading, settings).k_m_s for heading in (0.0, 0.5 * math.pi, math.pi, -2.0)]
+    assert ks == pytest.approx([ks[0]] * 4, rel=1e-9)
+
+
 def test_on_ryugus_equator_the_shooting_planner_lands_closer_than_eq_31_in_the_full_simulation(tmp_path):
     # The same settled start and trial hop, two real rigid-body hops east (take-off, integrated
     # flight in Ryugu's spinning point-mass field, touchdown): eq. 31 overshoots (centrifugal

@@ -470,12 +470,12 @@ def direction(heading_rad: float, state: np.ndarray) -> tuple[str, float, float]
 
 
 def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, methods, settings: Settings,
-         flat: Calibration | None = None, uncertainty: RestUncertainty = RestUncertainty()
-         ) -> tuple[Hop | None, list[Outcome]]:
+         flat: Calibration | None = None, uncertainty: RestUncertainty = RestUncertainty(),
+         flat_error: str | None = None) -> tuple[Hop | None, list[Outcome]]:
     """Every method of ``methods`` to every target, all from ``state``; returns the trial hop
     (None if no method needs it) and one ``Outcome`` per target and method, in that order.
-    ``flat``: the flat-ground calibration, needed by ``"flat"``; ``uncertainty``: the rest
-    ensemble of ``"model_rest"``. Hops at the same beta are
+    ``flat``: the flat-ground calibration, needed by ``"flat"`` (``flat_error``: why there is
+    none); ``uncertainty``: the rest ensemble of ``"model_rest"``. Hops at the same beta are
     simulated once (the flat-ground baseline on flat ground is the paper's hop)."""
     pair, sign, heading = direction(heading_rad, state)
     start_xy = (float(state[0]), float(state[1]))
@@ -504,7 +504,7 @@ def play(sim: HopSimulation, state: np.ndarray, heading_rad: float, targets_m, m
             started = time.perf_counter()
             try:
                 if used is None:
-                    raise PlanError("no flat-ground calibration given")
+                    raise PlanError(flat_error or "no flat-ground calibration given")
                 predicted_rest = None
                 if method in ("model", "model_rest"):
                     touchdown = model_predictor(sim, state, pair, sign, settings, used, hop_at)

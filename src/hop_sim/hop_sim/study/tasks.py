@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from hop_sim import scenario
-from hop_sim.control import strategy
+from hop_sim.control import planner, strategy
 from hop_sim.control.settings import Settings
 from hop_sim.sim.hop import HopSimulation
 from hop_sim.sim.placement import settled_state
@@ -133,9 +133,14 @@ def execute_task(runs: list[Run]) -> list[dict[str, Any]]:
     return execute_control(runs)
 
 
-def _flat_calibration(cfg: dict[str, Any], pair: str, sign: float, settings):
+def _flat_calibration(cfg: dict[str, Any], heading_rad: float, settings):
+    """The ``flat`` method's calibration: the trial hop on flat ground (the rover upright at yaw
+    0) along ``heading_rad``, by the pair that hops that way there. The pair that hops along it
+    where the rover rests on rocks can be the one whose axis is vertical on flat ground, where
+    braking it only turns the rover."""
     flat_cfg = {**cfg, "terrain.preset": "flat", "terrain.seed": 0, "start.x_m": 0.0, "start.y_m": 0.0,
                 "start.yaw_rad": 0.0}
+    pair, sign, _ = planner.choose_direction(heading_rad, 0.0)
     key = json.dumps({"config": {k: v for k, v in flat_cfg.items() if not k.startswith("brake.")}, "pair": pair,
                       "sign": sign, "beta_trial": settings.beta_trial_rad_s2}, sort_keys=True)
 
@@ -159,8 +164,14 @@ def execute_control(runs: list[Run]) -> list[dict[str, Any]]:
     try:
         sim, state, settings, settle_s = _control_start(cfg, control)
         pair, sign, heading = strategy.direction(control["heading_rad"], state)
-        flat = _flat_calibration(cfg, pair, sign, settings) if "flat" in methods else None
-        trial, outcomes = strategy.play(sim, state, control["heading_rad"], targets, methods, settings, flat)
+        flat, flat_error = None, None
+        if "flat" in methods:
+            try:
+                flat = _flat_calibration(cfg, control["heading_rad"], settings)
+            except planner.PlanError as exc:      # the flat method's runs fail; the others are played
+                flat_error = f"flat-ground trial hop: {exc}"
+        trial, outcomes = strategy.play(sim, state, control["heading_rad"], targets, methods, settings, flat,
+                                        flat_error=flat_error)
     except Exception as exc:  # noqa: BLE001 - any failure of a task is its runs' result
         error = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
         return [{"ok": False, "error": error, "worker": worker, "settle_wall_time_s": settle_s,
