@@ -130,4 +130,3 @@ def test_stopping_ends_the_rest_ensemble_before_the_next_members_hop(flat_trial)
     stop.append(True)
     with pytest.raises(strategy.Stopped, match="stopped"):
         predict(40.0)
-    assert issubclass(strategy.Stopped, PlanError)

@@ -160,4 +160,6 @@ def test_stopping_in_the_rest_ensemble_ends_the_traverse_stopped_keeping_its_cal
                              uncertainty=strategy.RestUncertainty(members=2), stopping=stopping)
     assert not done.success and done.reason == "stopped"
     assert len(asked) == 4 and hops == [settings.beta_trial_rad_s2] and len(done.legs) == 1
+    # The second leg was a planned one (the fourth ask was not the one before a second trial).
+    assert not strategy.needs_trial(done.calibration, *done.final_xy, settings)
     assert done.calibration is not None and done.calibration.beta_trial_rad_s2 == settings.beta_trial_rad_s2

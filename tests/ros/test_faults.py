@@ -85,12 +85,15 @@ def test_the_controller_ended_mid_request_answers_exits_0_and_the_simulator_serv
     _ends_cleanly(sim)
 
 
-def test_the_controller_ended_while_it_predicts_the_rest_answers_at_once(ros_env, processes):
-    """A rest-aimed plan runs 12 members' hops to rest in the controller (rest_workers 1), 6 s
-    and more for 2 m on flat ground: SIGINT while it does is answered as a shutdown before the
-    next member's hop, not after the plan."""
+@pytest.mark.parametrize("workers, bound_s", [(1, 5.0), (2, 15.0)])
+def test_the_controller_ended_while_it_predicts_the_rest_answers_at_once(ros_env, processes, workers, bound_s):
+    """A rest-aimed plan runs 12 members' hops to rest, 6 s and more for 2 m on flat ground in
+    the controller itself (rest_workers 1), 3-4 s on 2 workers: SIGINT while it does is
+    answered as a shutdown before the next member's hop (on the workers, their next round),
+    not with the plan."""
     _started(processes, ros_env, [SIMULATOR], "simulator ready")
-    ctl = _started(processes, ros_env, [CONTROLLER, "--ros-args", "-p", "rest_workers:=1"], "controller ready")
+    ctl = _started(processes, ros_env, [CONTROLLER, "--ros-args", "-p", f"rest_workers:={workers}"],
+                   "controller ready")
     client = _plan(processes, ros_env, "plan", "2", "using", "model", "aim", "rest")
     wait_for_line(ctl, "predicting the rest by 12 perturbed models", 120.0)
     started = time.monotonic()
@@ -99,7 +102,7 @@ def test_the_controller_ended_while_it_predicts_the_rest_answers_at_once(ros_env
     assert not reply["success"] and reply["reason"] == "the controller is shutting down", reply
     _out, err = ctl.communicate(timeout=15.0)
     assert ctl.returncode == 0 and "Traceback" not in err, err
-    assert time.monotonic() - started < 5.0
+    assert time.monotonic() - started < bound_s
 
 
 def test_a_simulator_killed_mid_hop_gives_a_failed_answer_and_a_new_one_is_served(ros_env, processes):

@@ -283,7 +283,8 @@ def test_replay_republishes_contents_with_the_recorded_spacing_over_rate(
     # Each arrival against its schedule, from a common offset: the median one, not the first
     # message's, whose own delivery delay (the first after matching) would shift all the rest.
     offsets = [arrived - k * spacing_ns / 1e9 / rate for k, (arrived, _, _) in enumerate(got["/rover/state"])]
-    lateness = [x - float(np.median(offsets)) for x in offsets]
+    common = float(np.median(offsets))
+    lateness = [x - common for x in offsets]
     assert max(abs(x) for x in lateness) <= REPLAY_TIMING_TOLERANCE_S, lateness
 
 

@@ -35,9 +35,10 @@ studies play the same functions on the simulation directly (``strategy.play``).
 calibration holds, then hops planned by the goal's ``method`` and ``aim`` (empty: the ``method``
 parameter; the rest point for ``"model"``), each re-calibrating k and theta_h from its own
 take-off, until the rover rests within the tolerance or the budget (``max_hops``, else
-``hop_to_max_hops``) is spent. Feedback after each hop; a cancel ends it after the hop in flight;
-a goal it cannot take (not finite, farther than ``hop_to_range_m``, a tolerance <= 0, an unknown
-method or aim) ends at once, aborted with the reason. It shares the node's calibration with
+``hop_to_max_hops``) is spent. Feedback after each hop; a cancel ends it after the hop in flight
+or, while a rest-aimed leg is planned, before the rest ensemble's next member hop; a goal it
+cannot take (not finite, farther than ``hop_to_range_m``, a tolerance <= 0, an unknown method or
+aim) ends at once, aborted with the reason. It shares the node's calibration with
 ``/plan_hop``, and one request of either kind is served at a time.
 
 Parameters: ``hop_sim.control.settings.CONTROLLER_DEFAULTS`` (``beta_trial_rad_s2`` 20,
@@ -132,6 +133,10 @@ class ControllerNode(Node):
         self._hop_to_server = ActionServer(self, HopTo, HOP_TO, self._hop_to, callback_group=group,
                                            cancel_callback=lambda _goal: CancelResponse.ACCEPT)
         self.get_logger().info(f"controller ready: serving {PLAN_HOP} and {HOP_TO}")
+
+    def busy(self) -> bool:
+        """Whether a /plan_hop or /hop_to request is being served (``run_node`` lets it answer)."""
+        return self._serve_lock.locked()
 
     def destroy_node(self) -> None:
         pool = getattr(self, "_rest_pool", None)   # None too when the constructor refused its parameters
@@ -321,7 +326,7 @@ class ControllerNode(Node):
 
     def _hop_to(self, goal_handle) -> HopTo.Result:
         """/hop_to: ``strategy.traverse`` with the hops commanded through the simulator; feedback
-        after each hop; cancel ends it after the hop in flight."""
+        after each hop; cancel ends it after the hop in flight (or the rest ensemble's member hop)."""
         goal = goal_handle.request
         result = HopTo.Result(final_distance=math.nan)
         result.final_position.x = result.final_position.y = result.final_position.z = math.nan

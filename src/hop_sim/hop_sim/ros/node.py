@@ -25,16 +25,19 @@ def reject_unknown_parameters(node) -> None:
                          f"'{node.get_name()}': {', '.join(unknown)}")
 
 
-# How long a stopping node keeps spinning for the answers of its last callbacks (s).
+# How long a stopping node keeps spinning for the answers of its last callbacks (s), and at
+# most how long before that it waits for a request it is still serving (its ``busy()``).
 DRAIN_S = 1.0
+BUSY_DRAIN_S = 10.0
 
 
 def run_node(make_node: Callable[[], object], name: str, args: list[str] | None = None) -> int:
     """Build the node and spin it (four threads) until SIGINT / SIGTERM, then end it in order:
     the node's ``stopping`` event (when it has one) is set, so callbacks that wait (a service
-    waiting for a hop) answer at once while the context is still valid, and the node spins
-    ``DRAIN_S`` longer for those answers to go out; the executor finishes its callbacks; the
-    node is destroyed; rclpy shut down. Returns 0, or 2 when the node's
+    waiting for a hop) answer at once while the context is still valid; the node spins while
+    its ``busy()`` (when it has one) says a request is still being served, up to
+    ``BUSY_DRAIN_S``, then ``DRAIN_S`` longer for the answers to go out; the executor finishes
+    its callbacks; the node is destroyed; rclpy shut down. Returns 0, or 2 when the node's
     constructor refused its parameters."""
     default_to_localhost()
     import rclpy
@@ -66,6 +69,10 @@ def run_node(make_node: Callable[[], object], name: str, args: list[str] | None 
             stopping.set()
             # Spin a moment longer: the answers of the callbacks that now give up go out, and
             # DDS delivers them before the node is gone.
+            busy = getattr(node, "busy", lambda: False)
+            busy_until = time.monotonic() + BUSY_DRAIN_S
+            while busy() and time.monotonic() < busy_until:
+                executor.spin_once(timeout_sec=0.05)
             drain_until = time.monotonic() + DRAIN_S
             while time.monotonic() < drain_until:
                 executor.spin_once(timeout_sec=0.05)

@@ -26,6 +26,7 @@ Frames: ``terrain`` (z up) and the rover's frames of ``convert``; quaternions (x
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -254,9 +255,12 @@ class Scene:
 
 class ParameterQuery:
     """Asks the simulator for ``SIMULATOR_PARAMETERS`` once it answers (``poll`` from a timer)
-    and hands the values to ``on_answer(diameter_m, pair)``. A request unanswered after
-    ``retry_s`` is dropped and asked again: one sent while discovery has matched only half of
-    the service's endpoints is lost, and the question has no side effects."""
+    and hands the values to ``on_answer(diameter_m, pair)``, once. Unanswered for ``retry_s``,
+    the question is asked again, the earlier ones left open (the first answer is taken): one
+    sent while discovery has matched only half of the service's endpoints is lost, and asking
+    has no side effects. At most ``MAX_OPEN`` stay open."""
+
+    MAX_OPEN = 4
 
     def __init__(self, node, on_answer, retry_s: float = 1.0) -> None:
         from rcl_interfaces.srv import GetParameters
@@ -265,20 +269,29 @@ class ParameterQuery:
         self._client = node.create_client(GetParameters, f"{names.SIMULATOR}/get_parameters")
         self._on_answer = on_answer
         self._retry_s = retry_s
-        self._asked = None
-        self._asked_at = 0.0
+        self._open: list = []
+        self._asked_at = -math.inf
+        self._answered_once = False
 
     def poll(self) -> None:
-        if self._asked is not None and not self._asked.done() and time.monotonic() - self._asked_at > self._retry_s:
-            self._client.remove_pending_request(self._asked)
-            self._asked = None
-        if self._asked is None and self._client.service_is_ready():
-            self._asked_at = time.monotonic()
-            self._asked = self._client.call_async(self._request)
-            self._asked.add_done_callback(self._answered)
+        if self._answered_once or time.monotonic() - self._asked_at < self._retry_s:
+            return
+        if not self._client.service_is_ready():
+            return
+        if len(self._open) >= self.MAX_OPEN:
+            self._client.remove_pending_request(self._open.pop(0))
+        self._asked_at = time.monotonic()
+        future = self._client.call_async(self._request)
+        self._open.append(future)
+        future.add_done_callback(self._answered)
 
     def _answered(self, future) -> None:
         response = future.result()
-        if response is not None and len(response.values) == len(SIMULATOR_PARAMETERS):
-            diameter, pair = response.values
-            self._on_answer(diameter.double_value, pair.string_value)
+        if self._answered_once or response is None or len(response.values) != len(SIMULATOR_PARAMETERS):
+            return
+        self._answered_once = True
+        for other in self._open:
+            if other is not future and not other.done():
+                self._client.remove_pending_request(other)
+        diameter, pair = response.values
+        self._on_answer(diameter.double_value, pair.string_value)
