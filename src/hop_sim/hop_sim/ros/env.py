@@ -9,8 +9,12 @@ things, each only where the user has not chosen:
   interface's address, reachable from the network (for LOCALHOST, rmw_fastrtps adds a UDPv4
   transport of its own with no interface allowlist). So while the range is LOCALHOST or OFF,
   ``FASTDDS_DEFAULT_PROFILES_FILE`` is pointed at `LOOPBACK_PROFILE`: UDPv4 on 127.0.0.1 only
-  (``interfaceWhiteList``, the built-in transports off) plus shared memory, and discovery by
-  unicast to 127.0.0.1, which is what LOCALHOST asks of rmw. The range handed to rmw then
+  (``interfaceWhiteList``, the built-in transports off) and discovery by unicast to
+  127.0.0.1, which is what LOCALHOST asks of rmw. No shared-memory transport: a process killed
+  with SIGKILL leaves its shared-memory port behind, and a process started after it (a
+  restarted simulator, a new controller) could then be discovered but not reached, its
+  requests and answers lost for tens of seconds (Fast DDS issues 5053 and 5469); data between
+  processes goes over UDP on loopback. The range handed to rmw then
   becomes SYSTEM_DEFAULT, under which rmw leaves the profile's transports and discovery
   alone; the profile keeps discovery on this host by itself. OFF stays OFF (no discovery,
   the sockets on loopback all the same).
@@ -41,7 +45,8 @@ LOOPBACK_VAR = "HOP_DDS_LOOPBACK_ONLY"
 LOOPBACK_RANGES = {"LOCALHOST": "SYSTEM_DEFAULT", "OFF": "OFF"}
 
 # maxInitialPeersRange 32: unicast discovery reaches the first 32 participants of a domain on
-# this host, as rmw_fastrtps's own LOCALHOST transport does.
+# this host, as rmw_fastrtps's own LOCALHOST transport does. UDPv4 is the only transport (no
+# SHM: module docstring).
 LOOPBACK_PROFILE = """\
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- hop_sim: Fast DDS on loopback only (hop_sim.ros.env). -->
@@ -56,16 +61,11 @@ LOOPBACK_PROFILE = """\
         </interfaceWhiteList>
         <maxInitialPeersRange>32</maxInitialPeersRange>
       </transport_descriptor>
-      <transport_descriptor>
-        <transport_id>hop_shm</transport_id>
-        <type>SHM</type>
-      </transport_descriptor>
     </transport_descriptors>
     <participant profile_name="hop_loopback" is_default_profile="true">
       <rtps>
         <userTransports>
           <transport_id>hop_udpv4_loopback</transport_id>
-          <transport_id>hop_shm</transport_id>
         </userTransports>
         <useBuiltinTransports>false</useBuiltinTransports>
         <builtin>
