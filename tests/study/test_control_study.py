@@ -55,16 +55,20 @@ def test_repeated_calibration_lands_closer_than_the_single_one_on_flat_ground():
     assert abs(_error(by[(2.0, "repeated")])) < 0.02
 
 
+def _control_task(tmp_path, part: str):
+    """The runs of a one-part control study (``part``: the part's lines after its analysis)
+    and the rows the study worker gives them, in order."""
+    path = tmp_path / "rock.yaml"
+    path.write_text(f"name: rock\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: r\n    analysis: control\n{part}")
+    runs = list(load_study(path).runs)
+    return runs, tasks.execute_task(runs)
+
+
 def test_a_rock_start_hops_to_first_touchdown_through_the_study_worker(tmp_path):
     # One task on the 1-2 cm rocks: settle, trial, paper hop to first touchdown (the flight
     # search asks the rock gap far below the ground at the end of its window).
-    text = (f"name: rock\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: r\n    analysis: control\n"
-            "    terrains: [rocks_1_2cm]\n    positions: [[0.3, -0.4]]\n"
-            "    control: {targets_m: [1.0], methods: [paper], headings_rad: [0.0]}\n")
-    path = tmp_path / "rock.yaml"
-    path.write_text(text)
-    runs = load_study(path).runs
-    (row,) = tasks.execute_task(list(runs))
+    _runs, (row,) = _control_task(tmp_path, "    terrains: [rocks_1_2cm]\n    positions: [[0.3, -0.4]]\n"
+                                  "    control: {targets_m: [1.0], methods: [paper], headings_rad: [0.0]}\n")
     assert row["ok"], row["error"]
     assert 0.7 < row["touchdown_m"] < 1.3 and row["touchdown_rel_error"] == pytest.approx(row["touchdown_m"] - 1.0)
     assert row["trial_k_m_s"] == pytest.approx(row["k_m_s"]) and row["bounces"] == 1
@@ -76,13 +80,9 @@ def test_the_flat_baseline_calibrates_on_flat_ground_by_the_pair_that_hops_there
     # stalled at t = 198 s and took every method's runs with it). The flat-ground trial brakes
     # the pair that hops along the heading there; by the cube's symmetry each gives the k of
     # the +x hop (3.243e-4 m s, the test above).
-    text = (f"name: rock\nconfig: {TAKEOFF_YAML}\nparts:\n  - name: r\n    analysis: control\n"
-            "    terrains: [rocks_11_12cm]\n    seeds: [1]\n    positions: [[0.04369648111293312, -0.5058649636379237]]\n"
-            "    control: {targets_m: [1.0], methods: [flat, paper], headings_rad: [1.6604033926692399]}\n")
-    path = tmp_path / "rock.yaml"
-    path.write_text(text)
-    runs = list(load_study(path).runs)
-    rows = tasks.execute_task(runs)
+    runs, rows = _control_task(
+        tmp_path, "    terrains: [rocks_11_12cm]\n    seeds: [1]\n    positions: [[0.04369648111293312, -0.5058649636379237]]\n"
+        "    control: {targets_m: [1.0], methods: [flat, paper], headings_rad: [1.6604033926692399]}\n")
     assert [row["ok"] for row in rows] == [True, True], [row["error"] for row in rows]
     flat_row = next(row for run, row in zip(runs, rows) if run.control["method"] == "flat")
     assert flat_row["wheel_pair"] == "z"
